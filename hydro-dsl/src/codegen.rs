@@ -412,6 +412,45 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             quote!(y[#i] = #reg;)
         })
         .collect();
+    // The initialization problem, only where the model has one.
+    let init_fns = if tape.init_states.is_empty() {
+        TokenStream::new()
+    } else {
+        let k = tape.init_res.len();
+        let states: Vec<Literal> = tape.init_states.iter().map(|&i| usize_lit(i)).collect();
+        let prog = program(tape, &tape.prog_init);
+        let set: Vec<TokenStream> = tape
+            .init_res
+            .iter()
+            .enumerate()
+            .map(|(i, &reg)| {
+                let (i, reg) = (usize_lit(i), r(reg));
+                quote!(res[#i] = #reg;)
+            })
+            .collect();
+        let jac_prog = program(tape, &tape.prog_init_jac);
+        let jac_set: Vec<TokenStream> = tape
+            .init_jac
+            .iter()
+            .map(|&(row, col, reg)| {
+                let idx = usize_lit(row + col * k);
+                let reg = r(reg);
+                quote!(jac[#idx] = #reg;)
+            })
+            .collect();
+        quote! {
+            fn initial_unknowns(&self) -> &[usize] { &[#(#states),*] }
+            fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
+                #prog
+                #(#set)*
+            }
+            fn initial_jacobian(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], jac: &mut [f64]) -> bool {
+                #jac_prog
+                #(#jac_set)*
+                true
+            }
+        }
+    };
     // Named parameter indices: `Fig16::F_A`, `Fig16::cylA_m`.
     // Names the impl already uses are taken.
     let mut used: std::collections::HashSet<String> = [
@@ -534,6 +573,7 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 #(#start_x)*
                 #(#start_z)*
             }
+            #init_fns
             #[inline]
             fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
                 #eval_prog

@@ -152,6 +152,16 @@ pub struct Tape {
     pub prog_jac: Vec<u32>,
     pub prog_zc: Vec<u32>,
     pub prog_out: Vec<u32>,
+    /// The initialization problem beyond start values: the states whose
+    /// start values are only guesses (sorted), the residuals of the initial
+    /// equations that determine them (as many), and the non-zeros of
+    /// `∂res/∂[x;z]` (row, column, register). At t0 the solver solves these
+    /// residuals and `g = 0` together for those states and `z`.
+    pub init_states: Vec<usize>,
+    pub init_res: Vec<Reg>,
+    pub init_jac: Vec<(usize, usize, Reg)>,
+    pub prog_init: Vec<u32>,
+    pub prog_init_jac: Vec<u32>,
 }
 
 struct Lower<'a> {
@@ -643,24 +653,18 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
             outputs.push((m.vars[v].name.clone(), r));
         }
     }
-    // Jacobian by forward symbolic differentiation over the tape.
-    let n_ops_before = l.ops.len();
-    let grads = differentiate(&mut l, n_ops_before, nx);
-    let mut jac = Vec::new();
-    for (row, &r) in f.iter().chain(g.iter()).enumerate() {
-        for &(col, dr) in &grads[r as usize] {
-            jac.push((row, col as usize, dr));
-        }
-    }
-    let n_alg = sorted.algebraic.len();
+    // Initial equations. `x = <parameters>` for a state x sets its start;
+    // any other initial equation becomes a residual of the initialization
+    // problem, solved at t0 together with `g = 0` for states chosen below.
     let mut start_x: Vec<Expr> = sorted
         .states
         .iter()
         .map(|&v| start_expr(m, v, &l.param_index))
         .collect();
-    // Initial equations: `x = <parameters>` for a state x sets its start.
+    let mut set_by_equation = vec![false; nx];
+    let mut init_eqs: Vec<(usize, Reg)> = Vec::new();
     let mut init_diags = Vec::new();
-    for eq in &m.initial_equations {
+    for (e_idx, eq) in m.initial_equations.iter().enumerate() {
         let param_only = |e: &Expr| {
             let mut ok = true;
             e.visit(&mut |s| match s {
@@ -691,21 +695,56 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
                 .with_label(m.vars[v].span, "declared with fixed = true")
                 .with_help("drop one of them"),
             ),
-            Some((k2, _, e)) => start_x[k2] = renumber(m, e, &l.param_index),
-            None => init_diags.push(
+            Some((k, _, _)) if set_by_equation[k] => init_diags.push(
                 Diagnostic::error(
-                    "this initial equation is not supported yet: hydro takes initial \
-                     equations of the form `x = expression of parameters` for a state x",
+                    format!(
+                        "`{}` is initialised twice by initial equations",
+                        m.vars[sorted.states[k]].name
+                    ),
                     eq.origin.span,
                     "initial equation",
                 )
-                .with_help("give the state a start value with `fixed = true` instead"),
+                .with_help("drop one of them"),
             ),
+            Some((k, _, e)) => {
+                start_x[k] = renumber(m, e, &l.param_index);
+                set_by_equation[k] = true;
+            }
+            // Relations in initial equations are evaluated as they stand
+            // (there is no event at t0 to locate).
+            None => match l
+                .lower(&eq.lhs, true)
+                .and_then(|a| Ok((a, l.lower(&eq.rhs, true)?)))
+            {
+                Ok((a, b)) => {
+                    let res = l.sub(a, b);
+                    init_eqs.push((e_idx, res));
+                }
+                Err(d) => init_diags.push(d),
+            },
         }
     }
     if !init_diags.is_empty() {
         return Err(init_diags);
     }
+    // Jacobian by forward symbolic differentiation over the tape.
+    let n_ops_before = l.ops.len();
+    let grads = differentiate(&mut l, n_ops_before, nx);
+    let mut jac = Vec::new();
+    for (row, &r) in f.iter().chain(g.iter()).enumerate() {
+        for &(col, dr) in &grads[r as usize] {
+            jac.push((row, col as usize, dr));
+        }
+    }
+    let n_alg = sorted.algebraic.len();
+    let mut init_jac = Vec::new();
+    for (row, &(_, r)) in init_eqs.iter().enumerate() {
+        for &(col, dr) in &grads[r as usize] {
+            init_jac.push((row, col as usize, dr));
+        }
+    }
+    let init_states = initial_unknowns(m, sorted, &set_by_equation, &jac, &init_eqs, &init_jac)?;
+    let init_res: Vec<Reg> = init_eqs.iter().map(|&(_, r)| r).collect();
     let start_z = sorted
         .algebraic
         .iter()
@@ -731,6 +770,8 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     let prog_jac = roots(&mut jac.iter().map(|x| x.2));
     let prog_zc = roots(&mut relations.iter().map(|r| r.zc));
     let prog_out = roots(&mut outputs.iter().map(|o| o.1));
+    let prog_init = roots(&mut init_res.iter().copied());
+    let prog_init_jac = roots(&mut init_jac.iter().map(|x| x.2));
     Ok(Tape {
         name: m.name.clone(),
         experiment: m.experiment,
@@ -750,6 +791,11 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         prog_jac,
         prog_zc,
         prog_out,
+        init_states,
+        init_res,
+        init_jac,
+        prog_init,
+        prog_init_jac,
         ops,
     })
 }
@@ -768,6 +814,113 @@ fn program(ops: &[Op], roots: &mut dyn Iterator<Item = Reg>) -> Vec<u32> {
     (0..ops.len() as u32)
         .filter(|&i| need[i as usize])
         .collect()
+}
+
+/// Choose the states the general initial equations determine: a matching
+/// of the rows `[g; initial equations]` to the columns `[z; states]` in which
+/// every algebraic unknown stays matched (the rows of `g` are matched to `z`
+/// first; augmenting paths never unmatch a column). States with
+/// `fixed = true` or set by an initial equation `x = <parameters>` are not
+/// candidates; states declared `fixed = false` are tried first. An initial
+/// equation left unmatched over-determines the initialization: it is
+/// reported with the states it involves.
+fn initial_unknowns(
+    m: &FlatModel,
+    sorted: &Sorted,
+    set_by_equation: &[bool],
+    jac: &[(usize, usize, Reg)],
+    init_eqs: &[(usize, Reg)],
+    init_jac: &[(usize, usize, Reg)],
+) -> Result<Vec<usize>, Vec<Diagnostic>> {
+    if init_eqs.is_empty() {
+        return Ok(Vec::new());
+    }
+    let nx = sorted.states.len();
+    let nz = sorted.algebraic.len();
+    let candidate = |k: usize| !set_by_equation[k] && m.vars[sorted.states[k]].fixed != Some(true);
+    // Rows 0..nz are g, rows nz.. the initial equations; columns 0..nx are
+    // the states, nx.. the algebraic unknowns (the Jacobian's numbering).
+    let mut adj: Vec<Vec<usize>> = vec![Vec::new(); nz + init_eqs.len()];
+    for &(row, col, _) in jac {
+        if row >= nx && (col >= nx || candidate(col)) {
+            adj[row - nx].push(col);
+        }
+    }
+    for &(row, col, _) in init_jac {
+        if col >= nx || candidate(col) {
+            adj[nz + row].push(col);
+        }
+    }
+    let preference = |c: usize| match c {
+        c if c >= nx => 0,
+        c if m.vars[sorted.states[c]].fixed == Some(false) => 1,
+        _ => 2,
+    };
+    for a in &mut adj {
+        a.sort_by_key(|&c| (preference(c), c));
+        a.dedup();
+    }
+    fn augment(
+        row: usize,
+        adj: &[Vec<usize>],
+        allowed: &dyn Fn(usize) -> bool,
+        seen: &mut [bool],
+        owner: &mut [Option<usize>],
+    ) -> bool {
+        for &c in &adj[row] {
+            if !allowed(c) || seen[c] {
+                continue;
+            }
+            seen[c] = true;
+            if owner[c].is_none_or(|r| augment(r, adj, allowed, seen, owner)) {
+                owner[c] = Some(row);
+                return true;
+            }
+        }
+        false
+    }
+    let mut owner: Vec<Option<usize>> = vec![None; nx + nz];
+    for row in 0..nz {
+        let mut seen = vec![false; nx + nz];
+        augment(row, &adj, &|c| c >= nx, &mut seen, &mut owner);
+    }
+    let mut diags = Vec::new();
+    for (k, &(e_idx, _)) in init_eqs.iter().enumerate() {
+        let mut seen = vec![false; nx + nz];
+        if !augment(nz + k, &adj, &|_| true, &mut seen, &mut owner) {
+            let eq = &m.initial_equations[e_idx];
+            let mut involved: Vec<&str> = init_jac
+                .iter()
+                .filter(|&&(row, col, _)| row == k && col < nx)
+                .map(|&(_, col, _)| m.vars[sorted.states[col]].name.as_str())
+                .collect();
+            involved.dedup();
+            let help = if involved.is_empty() {
+                "it involves no state; an initial equation must determine a state's start value"
+                    .to_string()
+            } else {
+                format!(
+                    "it involves {}, each fixed already (by `fixed = true` or `x = …`) or \
+                     determined by another initial equation; drop `fixed = true` from one of \
+                     them or drop this equation",
+                    involved.join(", ")
+                )
+            };
+            diags.push(
+                Diagnostic::error(
+                    "the initialization is over-determined: this initial equation has no \
+                     state left to determine",
+                    eq.origin.span,
+                    "initial equation",
+                )
+                .with_help(help),
+            );
+        }
+    }
+    if !diags.is_empty() {
+        return Err(diags);
+    }
+    Ok((0..nx).filter(|&c| owner[c].is_some()).collect())
 }
 
 fn start_expr(m: &FlatModel, v: VarId, pidx: &HashMap<VarId, u32>) -> Expr {

@@ -68,7 +68,7 @@ fn fig16_compiles_to_an_explicit_ode_with_the_spec_events() {
 }
 
 #[test]
-fn unsupported_initialisation_is_refused_with_its_place() {
+fn bad_initialisation_is_refused_with_its_place() {
     insta::glob!("data/lower_errors/*.hyd", |path| {
         let mut lib = Library::new();
         lib.load(&Library::builtin_dir());

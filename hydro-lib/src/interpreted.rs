@@ -179,6 +179,34 @@ impl Model for InterpretedModel {
             *zi = Tape::eval_start(e, &self.p);
         }
     }
+    fn initial_unknowns(&self) -> &[usize] {
+        &self.tape.init_states
+    }
+    fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
+        let mut regs = self.regs.borrow_mut();
+        self.tape
+            .run(&self.tape.prog_init, t, x, z, &self.p, modes, &mut regs);
+        for (d, &r) in res.iter_mut().zip(&self.tape.init_res) {
+            *d = regs[r as usize];
+        }
+    }
+    fn initial_jacobian(
+        &self,
+        t: f64,
+        x: &[f64],
+        z: &[f64],
+        modes: &[bool],
+        jac: &mut [f64],
+    ) -> bool {
+        let k = self.tape.init_res.len();
+        let mut regs = self.regs.borrow_mut();
+        self.tape
+            .run(&self.tape.prog_init_jac, t, x, z, &self.p, modes, &mut regs);
+        for &(row, col, r) in &self.tape.init_jac {
+            jac[row + col * k] = regs[r as usize];
+        }
+        true
+    }
     fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
         let mut regs = self.regs.borrow_mut();
         self.tape

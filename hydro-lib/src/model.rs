@@ -213,6 +213,37 @@ pub trait Model {
     /// solver makes consistent (solves `g = 0` for `z` with `x` fixed).
     fn start(&self, x: &mut [f64], z: &mut [f64]);
 
+    /// The states whose start values are only guesses: the model's initial
+    /// equations (other than `x = <parameters>`, which [`Model::start`]
+    /// applies) determine them, one equation per state. At `t0` the solver
+    /// solves [`Model::initial_residual`] and `g = 0` together for these
+    /// states and `z`, starting from the start values. Sorted; empty for a
+    /// model without such equations.
+    fn initial_unknowns(&self) -> &[usize] {
+        &[]
+    }
+
+    /// The residuals of the initial equations (length
+    /// `initial_unknowns().len()`) at `t, x, z`; they may read `der(x)`,
+    /// which the model computes from `f`.
+    fn initial_residual(&self, _t: f64, _x: &[f64], _z: &[f64], _modes: &[bool], _res: &mut [f64]) {
+    }
+
+    /// The dense Jacobian `∂(initial residual)/∂[x; z]`, column-major,
+    /// `K × N` with `K = initial_unknowns().len()`, written into `jac`
+    /// (zeroed by the caller). Returns `false` if not available (the solver
+    /// then uses finite differences).
+    fn initial_jacobian(
+        &self,
+        _t: f64,
+        _x: &[f64],
+        _z: &[f64],
+        _modes: &[bool],
+        _jac: &mut [f64],
+    ) -> bool {
+        false
+    }
+
     // ----- the equations (hot) -------------------------------------------
 
     /// Evaluate `f` into `dx` (length `n_states()`) and the algebraic residual

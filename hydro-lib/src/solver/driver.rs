@@ -34,7 +34,9 @@ pub struct RunSummary {
     pub modes: Vec<bool>,
 }
 
-/// Solve `g(t, x, z) = 0` for `z` (damped Newton), `x` fixed. `y = [x; z]`.
+/// Solve `g(t, x, z) = 0` for `z` (damped Newton), `x` fixed, `y = [x; z]`;
+/// with `initial` (at t0), solve the model's initial equations together with
+/// it, for `z` and the states [`Model::initial_unknowns`] as well.
 #[allow(clippy::too_many_arguments)]
 fn consistent_z<M: Model>(
     model: &M,
@@ -44,60 +46,94 @@ fn consistent_z<M: Model>(
     modes: &[bool],
     opts: &SolverOptions,
     analytic: bool,
+    initial: bool,
     stats: &mut Stats,
 ) -> Result<(), SolverError> {
     let n = model.n_states();
     let nz = model.n_algebraic();
-    if nz == 0 {
+    let free: &[usize] = if initial {
+        model.initial_unknowns()
+    } else {
+        &[]
+    };
+    let nk = free.len();
+    if nz + nk == 0 {
         return Ok(());
     }
     let nn = n + nz;
-    let x: Vec<f64> = y[..n].to_vec();
-    let mut z: Vec<f64> = y[n..].to_vec();
-    let w: Vec<f64> = (0..nz)
-        .map(|i| opts.rtol.get(n + i) * z[i].abs().max(1e-300) + opts.atol.get(n + i))
+    // Unknowns `u = [z; x_free]` (columns `cols` of `y`); residuals `[g; r]`.
+    let cols: Vec<usize> = (n..nn).chain(free.iter().copied()).collect();
+    let mut u: Vec<f64> = cols.iter().map(|&c| y[c]).collect();
+    let w: Vec<f64> = cols
+        .iter()
+        .zip(&u)
+        .map(|(&c, v)| opts.rtol.get(c) * v.abs().max(1e-300) + opts.atol.get(c))
         .collect();
-    let mut dx = vec![0.0; n];
+    let (mut yy, mut yr) = (y.to_vec(), y.to_vec());
+    let (mut dx, mut dxr) = (vec![0.0; n], vec![0.0; n]);
     let mut full = vec![0.0; nn * nn];
+    let mut full_init = vec![0.0; nk * nn];
     let mut ls = DenseLu::new();
-    let mut jz = DMatrix::<f64>::zeros(nz, nz);
+    let mut jm = DMatrix::<f64>::zeros(nz + nk, nz + nk);
     let mut f_evals = 0usize;
     let mut jac_evals = 0usize;
+    let residual = |uu: &[f64], r: &mut [f64], yy: &mut [f64], dx: &mut [f64]| {
+        for (&c, &v) in cols.iter().zip(uu) {
+            yy[c] = v;
+        }
+        let (x, z) = yy.split_at(n);
+        model.eval(t, x, z, modes, dx, &mut r[..nz]);
+        if nk > 0 {
+            model.initial_residual(t, x, z, modes, &mut r[nz..]);
+        }
+        r.iter().all(|v| v.is_finite())
+    };
     let outcome = damped_newton(
-        &mut z,
+        &mut u,
         &w,
         1e-3,
         50,
         &mut ls,
-        &mut jz,
-        |zz, r| {
+        &mut jm,
+        |uu, r| {
             f_evals += 1;
-            let mut dxl = vec![0.0; n];
-            model.eval(t, &x, zz, modes, &mut dxl, r);
-            r.iter().all(|v| v.is_finite())
+            residual(uu, r, &mut yr, &mut dxr)
         },
-        |zz, jm| {
+        |uu, jm| {
             jac_evals += 1;
+            for (&c, &v) in cols.iter().zip(uu) {
+                yy[c] = v;
+            }
+            let (x, z) = yy.split_at(n);
             full.fill(0.0);
-            if analytic && model.jacobian_dense(t, &x, zz, modes, &mut full) {
-                for j in 0..nz {
+            full_init.fill(0.0);
+            let exact = analytic
+                && model.jacobian_dense(t, x, z, modes, &mut full)
+                && (nk == 0 || model.initial_jacobian(t, x, z, modes, &mut full_init));
+            if exact {
+                for (j, &c) in cols.iter().enumerate() {
                     for i in 0..nz {
-                        jm[(i, j)] = full[(n + i) + (n + j) * nn];
+                        jm[(i, j)] = full[(n + i) + c * nn];
+                    }
+                    for i in 0..nk {
+                        jm[(nz + i, j)] = full_init[i + c * nk];
                     }
                 }
             } else {
-                let mut r0 = vec![0.0; nz];
-                let mut r1 = vec![0.0; nz];
-                model.eval(t, &x, zz, modes, &mut dx, &mut r0);
-                let mut zp = zz.to_vec();
-                for j in 0..nz {
-                    let inc = f64::EPSILON.sqrt() * zz[j].abs().max(1e-8);
-                    zp[j] = zz[j] + inc;
-                    model.eval(t, &x, &zp, modes, &mut dx, &mut r1);
-                    for i in 0..nz {
+                let m = nz + nk;
+                let mut r0 = vec![0.0; m];
+                let mut r1 = vec![0.0; m];
+                let mut ys = yy.clone();
+                residual(uu, &mut r0, &mut ys, &mut dx);
+                let mut up = uu.to_vec();
+                for j in 0..m {
+                    let inc = f64::EPSILON.sqrt() * uu[j].abs().max(1e-8);
+                    up[j] = uu[j] + inc;
+                    residual(&up, &mut r1, &mut ys, &mut dx);
+                    for i in 0..m {
                         jm[(i, j)] = (r1[i] - r0[i]) / inc;
                     }
-                    zp[j] = zz[j];
+                    up[j] = uu[j];
                 }
             }
         },
@@ -106,14 +142,18 @@ fn consistent_z<M: Model>(
     stats.jac_evals += jac_evals;
     match outcome {
         DampedOutcome::Converged(_) => {
-            y[n..].copy_from_slice(&z);
+            for (&c, &v) in cols.iter().zip(&u) {
+                y[c] = v;
+            }
             Ok(())
         }
         DampedOutcome::Failed { residual, index } => Err(SolverError::InconsistentInitialization {
             t,
             h,
             residual,
-            variable: unknown_name(model, n + index).to_string(),
+            // the residual row's variable: algebraic unknown `index` for a
+            // row of `g`, else a state the initial equations determine
+            variable: unknown_name(model, cols[index]).to_string(),
         }),
     }
 }
@@ -221,6 +261,7 @@ pub fn integrate<M: Model, O: Observer>(
             &modes,
             opts,
             opts.analytic_jacobian,
+            true,
             &mut stats,
         ) {
             bail!(e, stats, t0, &y, &modes);
@@ -405,6 +446,7 @@ pub fn integrate<M: Model, O: Observer>(
                         &modes,
                         opts,
                         opts.analytic_jacobian,
+                        false,
                         &mut stats,
                     ) {
                         let s = merged(&stats, &bdf.stats);

@@ -1,0 +1,273 @@
+//! Initial equations beyond start values: steady-state initialization
+//! (`der(x) = 0`), an initial equation on an eliminated variable, one that
+//! needs the algebraic unknowns of a DAE, and a hydraulic node at rest. Both
+//! backends (the native type from the inline form of `hydro_model!` and the
+//! interpreted tape) are checked against closed forms or an independent
+//! scalar root.
+
+use hydro::interpreted::InterpretedModel;
+use hydro::{hydro_model, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
+use hydro_dsl::library::Library;
+
+fn interpreted(src: &str, name: &str) -> InterpretedModel {
+    let mut lib = Library::new();
+    lib.load(&Library::builtin_dir());
+    lib.load_text("init.hyd", src);
+    match InterpretedModel::compile(&lib, name) {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{name} does not compile: {d:?}"),
+    }
+}
+
+fn options(t_end: f64) -> SimulationOptions {
+    SimulationOptions {
+        t0: 0.0,
+        t_end,
+        output: OutputTimes::Every(t_end / 4.0),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(1e-10),
+            atol: Tolerance::Scalar(1e-12),
+            ..Default::default()
+        },
+    }
+}
+
+fn run(m: &dyn Fn(&SimulationOptions) -> hydro::Trajectory, t_end: f64) -> hydro::Trajectory {
+    m(&options(t_end))
+}
+
+fn column(traj: &hydro::Trajectory, name: &str) -> Vec<f64> {
+    traj.column(name)
+        .unwrap_or_else(|| panic!("no column {name}"))
+}
+
+const LAG: &str = r#"
+model Lag "tau*x' = u - x^2, started at rest: x(0) = sqrt(u)"
+  parameter Real tau = 0.5, u = 3;
+  Real x(start = 1);
+  Real y "an eliminated variable";
+equation
+  tau * der(x) = u - x ^ 2;
+  y = 2 * x;
+initial equation
+  der(x) = 0;
+end Lag;
+"#;
+hydro_model!(
+    Lag,
+    r#"
+model Lag "tau*x' = u - x^2, started at rest: x(0) = sqrt(u)"
+  parameter Real tau = 0.5, u = 3;
+  Real x(start = 1);
+  Real y "an eliminated variable";
+equation
+  tau * der(x) = u - x ^ 2;
+  y = 2 * x;
+initial equation
+  der(x) = 0;
+end Lag;
+"#
+);
+
+#[test]
+fn steady_state_initialization_starts_at_rest() {
+    let interp = interpreted(LAG, "Lag");
+    let native = Lag::default();
+    assert_eq!(interp.initial_unknowns(), &[0]);
+    assert_eq!(native.initial_unknowns(), &[0]);
+    let sims: [&dyn Fn(&SimulationOptions) -> hydro::Trajectory; 2] = [
+        &|o| hydro::simulate(&interp, o).map_err(|e| e.0).expect("runs"),
+        &|o| hydro::simulate(&native, o).map_err(|e| e.0).expect("runs"),
+    ];
+    for sim in sims {
+        let traj = run(sim, 2.0);
+        // At rest from the start, and it stays there.
+        for &x in &column(&traj, "x") {
+            assert!((x - 3f64.sqrt()).abs() < 1e-9, "x = {x}");
+        }
+    }
+}
+
+const ON_OUTPUT: &str = r#"
+model OnOutput "x' = -x/tau with the initial value given through y = 2x + 1"
+  parameter Real tau = 0.25;
+  Real x(start = 0);
+  Real y;
+equation
+  der(x) = -x / tau;
+  y = 2 * x + 1;
+initial equation
+  y = 5;
+end OnOutput;
+"#;
+hydro_model!(
+    OnOutput,
+    r#"
+model OnOutput "x' = -x/tau with the initial value given through y = 2x + 1"
+  parameter Real tau = 0.25;
+  Real x(start = 0);
+  Real y;
+equation
+  der(x) = -x / tau;
+  y = 2 * x + 1;
+initial equation
+  y = 5;
+end OnOutput;
+"#
+);
+
+#[test]
+fn an_initial_equation_on_an_eliminated_variable_sets_the_state() {
+    let interp = interpreted(ON_OUTPUT, "OnOutput");
+    let native = OnOutput::default();
+    let sims: [&dyn Fn(&SimulationOptions) -> hydro::Trajectory; 2] = [
+        &|o| hydro::simulate(&interp, o).map_err(|e| e.0).expect("runs"),
+        &|o| hydro::simulate(&native, o).map_err(|e| e.0).expect("runs"),
+    ];
+    for sim in sims {
+        let traj = run(sim, 1.0);
+        let x = column(&traj, "x");
+        // x(0) = (5 - 1)/2 = 2, then x = 2 exp(-t/tau).
+        for (i, &t) in traj.t.iter().enumerate() {
+            let want = 2.0 * (-t / 0.25f64).exp();
+            assert!((x[i] - want).abs() < 1e-7, "x({t}) = {} vs {want}", x[i]);
+        }
+        assert_eq!(traj.t[0], 0.0);
+        assert!((column(&traj, "y")[0] - 5.0).abs() < 1e-12);
+    }
+}
+
+const DAE: &str = r#"
+model DaeAtRest "x' = 1 - z with z + z^3 = x (z algebraic); at rest z = 1, x = 2"
+  Real x(start = 0.5), z(start = 0.3);
+equation
+  der(x) = 1 - z;
+  z + z ^ 3 = x;
+initial equation
+  der(x) = 0;
+end DaeAtRest;
+"#;
+hydro_model!(
+    DaeAtRest,
+    r#"
+model DaeAtRest "x' = 1 - z with z + z^3 = x (z algebraic); at rest z = 1, x = 2"
+  Real x(start = 0.5), z(start = 0.3);
+equation
+  der(x) = 1 - z;
+  z + z ^ 3 = x;
+initial equation
+  der(x) = 0;
+end DaeAtRest;
+"#
+);
+
+#[test]
+fn initial_equations_are_solved_with_the_algebraic_unknowns() {
+    let interp = interpreted(DAE, "DaeAtRest");
+    let native = DaeAtRest::default();
+    assert_eq!(interp.n_algebraic(), 1, "z stays an algebraic unknown");
+    let sims: [&dyn Fn(&SimulationOptions) -> hydro::Trajectory; 2] = [
+        &|o| hydro::simulate(&interp, o).map_err(|e| e.0).expect("runs"),
+        &|o| hydro::simulate(&native, o).map_err(|e| e.0).expect("runs"),
+    ];
+    for sim in sims {
+        let traj = run(sim, 1.0);
+        for (&x, &z) in column(&traj, "x").iter().zip(&column(&traj, "z")) {
+            assert!(
+                (x - 2.0).abs() < 1e-9 && (z - 1.0).abs() < 1e-9,
+                "x = {x}, z = {z}"
+            );
+        }
+    }
+}
+
+/// A flow source feeding a volume drained through an orifice to the tank,
+/// started in hydraulic equilibrium: the orifice passes the source's flow.
+const STEADY_NODE: &str = r#"
+model SteadyNode "Q into a volume, out through an orifice; at rest the orifice passes Q"
+  Hydro.Blocks.Constant flowRate(k = 2e-4);
+  Hydro.Sources.FlowSource feed;
+  Hydro.Volumes.Volume vol(V = 1e-3, p(fixed = false, start = 1e6));
+  Hydro.Valves.Orifice drain(A = 1e-5);
+  Hydro.Sources.Tank tank;
+equation
+  connect(flowRate.y, feed.q_in);
+  connect(feed.port, vol.port);
+  connect(vol.port, drain.port_a);
+  connect(drain.port_b, tank.port);
+initial equation
+  der(vol.p) = 0;
+end SteadyNode;
+"#;
+
+#[test]
+fn a_hydraulic_node_starts_in_equilibrium() {
+    let m = interpreted(STEADY_NODE, "SteadyNode");
+    let traj = hydro::simulate(&m, &options(0.1))
+        .map_err(|e| e.0)
+        .expect("runs");
+    // Independent: Q = Cd A sqrt(2/rho) p / (p^2 + dp_tr^2)^(1/4) by
+    // bisection (the left side is increasing in p).
+    let (q, cd, a, rho, dp_tr): (f64, f64, f64, f64, f64) = (2e-4, 0.7, 1e-5, 870.0, 1e4);
+    let flow = |p: f64| cd * a * (2.0 / rho).sqrt() * p / (p * p + dp_tr * dp_tr).powf(0.25);
+    let (mut lo, mut hi) = (0.0f64, 1e9f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if flow(mid) < q {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let p_eq = 0.5 * (lo + hi);
+    for &p in &column(&traj, "vol.p") {
+        assert!((p - p_eq).abs() < 1e-6 * p_eq, "p = {p} vs {p_eq}");
+    }
+    assert!((column(&traj, "drain.q")[0] - q).abs() < 1e-12);
+}
+
+/// The symbolic Jacobian of the initial residuals against central finite
+/// differences, at the start values, for every model of this file.
+#[test]
+fn initial_jacobians_match_finite_differences() {
+    let models: Vec<Box<dyn Model>> = vec![
+        Box::new(interpreted(LAG, "Lag")),
+        Box::new(Lag::default()),
+        Box::new(interpreted(ON_OUTPUT, "OnOutput")),
+        Box::new(OnOutput::default()),
+        Box::new(interpreted(DAE, "DaeAtRest")),
+        Box::new(DaeAtRest::default()),
+        Box::new(interpreted(STEADY_NODE, "SteadyNode")),
+    ];
+    for m in &models {
+        let (n, nz, k) = (m.n_states(), m.n_algebraic(), m.initial_unknowns().len());
+        assert!(k > 0);
+        let nn = n + nz;
+        let mut y = vec![0.0; nn];
+        {
+            let (x, z) = y.split_at_mut(n);
+            m.start(x, z);
+        }
+        let mut modes = vec![false; m.n_zero_crossings()];
+        m.initial_modes(0.0, &y[..n], &y[n..], &mut modes);
+        let mut jac = vec![0.0; k * nn];
+        assert!(m.initial_jacobian(0.0, &y[..n], &y[n..], &modes, &mut jac));
+        let (mut rp, mut rm) = (vec![0.0; k], vec![0.0; k]);
+        for c in 0..nn {
+            let h = 1e-6 * y[c].abs().max(1.0);
+            let mut yp = y.clone();
+            yp[c] += h;
+            m.initial_residual(0.0, &yp[..n], &yp[n..], &modes, &mut rp);
+            yp[c] -= 2.0 * h;
+            m.initial_residual(0.0, &yp[..n], &yp[n..], &modes, &mut rm);
+            for r in 0..k {
+                let fd = (rp[r] - rm[r]) / (2.0 * h);
+                let exact = jac[r + c * k];
+                assert!(
+                    (fd - exact).abs() <= 1e-6 * exact.abs().max(1e-3),
+                    "d r{r} / d y{c}: {exact} vs {fd}"
+                );
+            }
+        }
+    }
+}
