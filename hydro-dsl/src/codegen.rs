@@ -8,6 +8,8 @@
 //! same arithmetic (`hydro::dsl::ir::pow` for powers), so both backends give
 //! the same numbers.
 
+use std::collections::{HashMap, HashSet};
+
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
@@ -152,6 +154,97 @@ fn program(tape: &Tape, prog: &[u32]) -> TokenStream {
     out
 }
 
+/// Most instructions in one generated function. rustc's (LLVM's) time on a
+/// single straight-line function grows faster than its length; in parts of
+/// bounded size the build time of a model grows linearly with its size.
+pub const PART_SIZE: usize = 1500;
+
+/// The code of an entry point that computes the registers of `prog` and then
+/// reads `results`: the statements for its body and the `#[inline(never)]`
+/// helper functions (associated functions named `{name}_part{k}`) the body
+/// calls. A program of at most `part_size` instructions is one block; a
+/// longer one is split, and the registers one part defines and a later part
+/// (or `results`) reads pass through a stack array.
+fn program_in_parts(
+    tape: &Tape,
+    prog: &[u32],
+    results: &[Reg],
+    name: &str,
+    part_size: usize,
+    fn_names: &mut Vec<String>,
+) -> (TokenStream, TokenStream) {
+    let parts: Vec<&[u32]> = prog.chunks(part_size.max(1)).collect();
+    if parts.len() <= 1 {
+        return (program(tape, prog), TokenStream::new());
+    }
+    let last = parts.len() - 1;
+    let mut defined_in: HashMap<Reg, usize> = HashMap::new();
+    for (k, part) in parts.iter().enumerate() {
+        for &i in *part {
+            defined_in.insert(i, k);
+        }
+    }
+    // For each part, the registers it reads that an earlier part defines.
+    let mut imports: Vec<Vec<Reg>> = vec![Vec::new(); parts.len()];
+    let mut slot: HashMap<Reg, usize> = HashMap::new();
+    for (k, part) in parts.iter().enumerate() {
+        let reads = part
+            .iter()
+            .flat_map(|&i| tape.ops[i as usize].args())
+            .chain(if k == last {
+                results.to_vec()
+            } else {
+                Vec::new()
+            });
+        let mut seen = HashSet::new();
+        for a in reads {
+            if defined_in.get(&a).is_some_and(|&d| d < k) && seen.insert(a) {
+                let n = slot.len();
+                slot.entry(a).or_insert(n);
+                imports[k].push(a);
+            }
+        }
+    }
+    let n_slots = usize_lit(slot.len().max(1));
+    let load = |k: usize| -> TokenStream {
+        imports[k]
+            .iter()
+            .map(|&a| {
+                let (reg, i) = (r(a), usize_lit(slot[&a]));
+                quote!(let #reg: f64 = s[#i];)
+            })
+            .collect()
+    };
+    let mut helpers = TokenStream::new();
+    let mut body = quote!(let mut s = [0.0f64; #n_slots];);
+    for (k, part) in parts[..last].iter().enumerate() {
+        let f = format_ident!("{}_part{}", name, k);
+        fn_names.push(f.to_string());
+        let loads = load(k);
+        let code = program(tape, part);
+        let stores: TokenStream = part
+            .iter()
+            .filter_map(|&i| slot.get(&i).map(|&sl| (i, sl)))
+            .map(|(i, sl)| {
+                let (reg, sl) = (r(i), usize_lit(sl));
+                quote!(s[#sl] = #reg;)
+            })
+            .collect();
+        helpers.extend(quote! {
+            #[inline(never)]
+            fn #f(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], s: &mut [f64]) {
+                #loads
+                #code
+                #stores
+            }
+        });
+        body.extend(quote!(self.#f(t, x, z, modes, &mut s);));
+    }
+    body.extend(load(last));
+    body.extend(program(tape, parts[last]));
+    (body, helpers)
+}
+
 /// An expression over parameters (`Var(i)` is `p[i]`).
 fn param_expr(e: &Expr, p: &TokenStream) -> TokenStream {
     match e {
@@ -259,6 +352,13 @@ pub fn rust_ident(name: &str) -> String {
 
 /// The whole generated model: `pub struct <type_name>` and its impls.
 pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
+    rust_model_in_parts(tape, type_name, PART_SIZE)
+}
+
+/// [`rust_model`] with functions of at most `part_size` instructions
+/// (`usize::MAX`: one function per entry point). For benchmarks and tests of
+/// the splitting; `hydro_model!` uses [`PART_SIZE`].
+pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> TokenStream {
     let ty = Ident::new(type_name, Span::call_site());
     let np = usize_lit(tape.params.len());
     let nx = usize_lit(tape.n_states);
@@ -266,6 +366,8 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
     let nzc = usize_lit(tape.relations.len());
     let nout = usize_lit(tape.outputs.len());
     let n = tape.n_states + tape.n_alg;
+    let n_lit = usize_lit(n);
+    let nnz = usize_lit(tape.jac.len());
     let strs = |v: Vec<&str>| quote!(&[#(#v),*]);
     let state_names = strs(tape.state_names.iter().map(String::as_str).collect());
     let alg_names = strs(tape.alg_names.iter().map(String::as_str).collect());
@@ -345,7 +447,17 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             quote!(z[#i] = #v;)
         })
         .collect();
-    let eval_prog = program(tape, &tape.prog_eval);
+    // Associated functions beside the parameter-index constants.
+    let mut fn_names: Vec<String> = vec!["jacobian_values".into()];
+    let results: Vec<Reg> = tape.f.iter().chain(&tape.g).copied().collect();
+    let (eval_prog, eval_parts) = program_in_parts(
+        tape,
+        &tape.prog_eval,
+        &results,
+        "eval",
+        part_size,
+        &mut fn_names,
+    );
     let eval_f: Vec<TokenStream> = tape
         .f
         .iter()
@@ -364,16 +476,15 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             quote!(res[#i] = #reg;)
         })
         .collect();
-    let jac_prog = program(tape, &tape.prog_jac);
-    let jac_dense: Vec<TokenStream> = tape
-        .jac
-        .iter()
-        .map(|&(row, col, reg)| {
-            let k = usize_lit(row + col * n);
-            let reg = r(reg);
-            quote!(jac[#k] = #reg;)
-        })
-        .collect();
+    let results: Vec<Reg> = tape.jac.iter().map(|j| j.2).collect();
+    let (jac_prog, jac_parts) = program_in_parts(
+        tape,
+        &tape.prog_jac,
+        &results,
+        "jac",
+        part_size,
+        &mut fn_names,
+    );
     let jac_sparse: Vec<TokenStream> = tape
         .jac
         .iter()
@@ -392,7 +503,15 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             quote!((#row, #col))
         })
         .collect();
-    let zc_prog = program(tape, &tape.prog_zc);
+    let results: Vec<Reg> = tape.relations.iter().map(|r| r.zc).collect();
+    let (zc_prog, zc_parts) = program_in_parts(
+        tape,
+        &tape.prog_zc,
+        &results,
+        "zc",
+        part_size,
+        &mut fn_names,
+    );
     let zc_set: Vec<TokenStream> = tape
         .relations
         .iter()
@@ -402,7 +521,15 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             quote!(zc[#i] = #reg;)
         })
         .collect();
-    let out_prog = program(tape, &tape.prog_out);
+    let results: Vec<Reg> = tape.outputs.iter().map(|o| o.1).collect();
+    let (out_prog, out_parts) = program_in_parts(
+        tape,
+        &tape.prog_out,
+        &results,
+        "out",
+        part_size,
+        &mut fn_names,
+    );
     let out_set: Vec<TokenStream> = tape
         .outputs
         .iter()
@@ -413,12 +540,19 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
         })
         .collect();
     // The initialization problem, only where the model has one.
-    let init_fns = if tape.init_states.is_empty() {
-        TokenStream::new()
+    let (init_fns, init_parts) = if tape.init_states.is_empty() {
+        (TokenStream::new(), TokenStream::new())
     } else {
         let k = tape.init_res.len();
         let states: Vec<Literal> = tape.init_states.iter().map(|&i| usize_lit(i)).collect();
-        let prog = program(tape, &tape.prog_init);
+        let (prog, parts) = program_in_parts(
+            tape,
+            &tape.prog_init,
+            &tape.init_res,
+            "init",
+            part_size,
+            &mut fn_names,
+        );
         let set: Vec<TokenStream> = tape
             .init_res
             .iter()
@@ -428,7 +562,15 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 quote!(res[#i] = #reg;)
             })
             .collect();
-        let jac_prog = program(tape, &tape.prog_init_jac);
+        let results: Vec<Reg> = tape.init_jac.iter().map(|j| j.2).collect();
+        let (jac_prog, jac_parts) = program_in_parts(
+            tape,
+            &tape.prog_init_jac,
+            &results,
+            "init_jac",
+            part_size,
+            &mut fn_names,
+        );
         let jac_set: Vec<TokenStream> = tape
             .init_jac
             .iter()
@@ -438,7 +580,7 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 quote!(jac[#idx] = #reg;)
             })
             .collect();
-        quote! {
+        let fns = quote! {
             fn initial_unknowns(&self) -> &[usize] { &[#(#states),*] }
             fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
                 #prog
@@ -449,7 +591,8 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 #(#jac_set)*
                 true
             }
-        }
+        };
+        (fns, quote!(#parts #jac_parts))
     };
     // Named parameter indices: `Fig16::F_A`, `Fig16::cylA_m`.
     // Names the impl already uses are taken.
@@ -466,6 +609,7 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
     ]
     .iter()
     .map(|s| s.to_string())
+    .chain(fn_names)
     .collect();
     let consts: Vec<TokenStream> = tape
         .params
@@ -500,7 +644,7 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
             th: [f64; #nzc],
         }
 
-        #[allow(non_upper_case_globals, unused_parens, clippy::all)]
+        #[allow(non_upper_case_globals, unused_parens, unused_variables, dead_code, clippy::all)]
         impl #ty {
             #(#consts)*
             /// Parameter names, in index order.
@@ -530,6 +674,19 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 ::hydro::Model::set_parameter(self, i, value);
                 Ok(())
             }
+
+            /// The Jacobian's non-zeros, in the order of `PATTERN`.
+            #[inline(never)]
+            fn jacobian_values(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], values: &mut [f64]) {
+                #jac_prog
+                #(#jac_sparse)*
+            }
+
+            #eval_parts
+            #jac_parts
+            #zc_parts
+            #out_parts
+            #init_parts
 
             fn recompute(&mut self) {
                 let mut p = [0.0f64; #np];
@@ -581,14 +738,16 @@ pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
                 #(#eval_g)*
             }
             fn jacobian_dense(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], jac: &mut [f64]) -> bool {
-                #jac_prog
-                #(#jac_dense)*
+                let mut values = [0.0f64; #nnz];
+                self.jacobian_values(t, x, z, modes, &mut values);
+                for (v, &(i, j)) in values.iter().zip(Self::PATTERN) {
+                    jac[i + j * #n_lit] = *v;
+                }
                 true
             }
             fn jacobian_pattern(&self) -> &[(usize, usize)] { Self::PATTERN }
             fn jacobian_sparse(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], values: &mut [f64]) -> bool {
-                #jac_prog
-                #(#jac_sparse)*
+                self.jacobian_values(t, x, z, modes, values);
                 true
             }
             fn zero_crossings(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], zc: &mut [f64]) {

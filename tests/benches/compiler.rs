@@ -12,7 +12,10 @@
 //! With `HYD_BENCH_RUSTC=1` it also builds the generated Rust of each model
 //! as a small crate (`cargo build --release`, the hydro dependencies built
 //! once beforehand) and prints the rustc time and the native evaluation
-//! times measured by that binary.
+//! times measured by that binary, for the code as `hydro_model!` emits it
+//! (functions of at most `codegen::PART_SIZE` instructions, or
+//! `HYD_BENCH_PART_SIZE`) and as one function per entry point, in the same
+//! run.
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -147,7 +150,13 @@ fn main() {
         let n = 1usize << k;
         models.push((format!("Chain{n}"), Some(chain(n))));
     }
-    let mut generated: Vec<(String, String, f64, f64)> = Vec::new();
+    // With HYD_BENCH_RUSTC: each model's code in parts and as one function per
+    // entry point, for rustc to build both in this run.
+    let part_size = std::env::var("HYD_BENCH_PART_SIZE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(codegen::PART_SIZE);
+    let mut generated: Vec<Generated> = Vec::new();
     for (name, text) in &models {
         let mut lib2 = Library::new();
         lib2.load(&Library::builtin_dir());
@@ -176,7 +185,14 @@ fn main() {
         let interp = InterpretedModel::new(tape.clone());
         let (f_i, j_i) = eval_times(&interp, 2000);
         if std::env::var("HYD_BENCH_RUSTC").is_ok() {
-            generated.push((name.clone(), code.clone(), f_i, j_i));
+            generated.push(Generated {
+                name: name.clone(),
+                parts: codegen::rust_model_in_parts(&tape, "Bench", part_size).to_string(),
+                whole: codegen::rust_model_in_parts(&tape, "Bench", usize::MAX).to_string(),
+                ops: tape.ops.len(),
+                f_i,
+                j_i,
+            });
         }
         println!(
             "{:<10} {:>6} {:>6} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} us {:>9.2} us   ({} tape ops, {} KB of Rust)",
@@ -197,7 +213,7 @@ fn main() {
     }
     let _ = lib;
     if !generated.is_empty() {
-        rustc_times(&generated);
+        rustc_times(&generated, part_size);
     }
     // Native against interpreted, same process, same states.
     println!("\nnative (hydro_model!) against interpreted, per call:");
@@ -227,7 +243,17 @@ fn main() {
 
 /// Build each generated model as a crate and run it: rustc time and native
 /// evaluation times.
-fn rustc_times(generated: &[(String, String, f64, f64)]) {
+/// A model's generated code, split and whole, and its interpreted times.
+struct Generated {
+    name: String,
+    parts: String,
+    whole: String,
+    ops: usize,
+    f_i: f64,
+    j_i: f64,
+}
+
+fn rustc_times(generated: &[Generated], part_size: usize) {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let root = root.canonicalize().unwrap_or(root);
     let work = std::env::temp_dir().join(format!("hydro-rustc-bench-{}", std::process::id()));
@@ -261,21 +287,16 @@ fn rustc_times(generated: &[(String, String, f64, f64)]) {
         dir
     };
     // The dependencies once, with the smallest model.
-    let Some((first_name, first_code, _, _)) = generated.first() else {
+    let Some(first) = generated.first() else {
         return;
     };
-    let warm = make(&format!("{first_name}-warmup"), first_code);
+    let warm = make(&format!("{}-warmup", first.name), &first.parts);
     if build(&warm).is_none() {
         println!("\n(cargo build of the generated code failed: no rustc figures)");
         return;
     }
-    println!("\nrustc (cargo build --release of the generated code alone) and the native binary:");
-    for (name, code, f_i, j_i) in generated {
-        let dir = make(name, code);
-        let Some(secs) = build(&dir) else {
-            println!("  {name:<10} build failed");
-            continue;
-        };
+    // Native evaluation times (f, Jacobian) of the binary built in `dir`.
+    let run = |name: &str| -> (f64, f64) {
         let bin = target
             .join("release")
             .join(format!("bench-{}", name.to_lowercase()));
@@ -286,15 +307,50 @@ fn rustc_times(generated: &[(String, String, f64, f64)]) {
         let mut it = text
             .split_whitespace()
             .filter_map(|v| v.parse::<f64>().ok());
-        let (f_n, j_n) = (it.next().unwrap_or(f64::NAN), it.next().unwrap_or(f64::NAN));
+        (it.next().unwrap_or(f64::NAN), it.next().unwrap_or(f64::NAN))
+    };
+    println!(
+        "\nrustc (cargo build --release of the generated code alone), functions in parts of at most \
+         {part_size} instructions against one function per entry point, and the native binaries:"
+    );
+    println!(
+        "  {:<10} {:>7} {:>10} {:>10} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
+        "model",
+        "ops",
+        "rustc prt",
+        "rustc one",
+        "ratio",
+        "us/op",
+        "f prt",
+        "f one",
+        "jac prt",
+        "jac one"
+    );
+    for g in generated {
+        let split = format!("{}-parts", g.name);
+        let one = format!("{}-one", g.name);
+        let (Some(t_split), Some(t_one)) =
+            (build(&make(&split, &g.parts)), build(&make(&one, &g.whole)))
+        else {
+            println!("  {:<10} build failed", g.name);
+            continue;
+        };
+        let (f_s, j_s) = run(&split);
+        let (f_o, j_o) = run(&one);
         println!(
-            "  {name:<10} rustc {secs:6.2} s   f: native {:.3} us, interpreted {:.3} us (x{:.1});  Jacobian: native {:.3} us, interpreted {:.3} us (x{:.1})",
-            f_n * 1e6,
-            f_i * 1e6,
-            f_i / f_n,
-            j_n * 1e6,
-            j_i * 1e6,
-            j_i / j_n
+            "  {:<10} {:>7} {:>8.2} s {:>8.2} s {:>7.2} {:>8.1} {:>6.3} us {:>6.3} us {:>6.3} us {:>6.3} us   (interpreted: f {:.3} us, jac {:.3} us)",
+            g.name,
+            g.ops,
+            t_split,
+            t_one,
+            t_split / t_one,
+            t_split * 1e6 / g.ops as f64,
+            f_s * 1e6,
+            f_o * 1e6,
+            j_s * 1e6,
+            j_o * 1e6,
+            g.f_i * 1e6,
+            g.j_i * 1e6
         );
     }
     let _ = std::fs::remove_dir_all(&work);

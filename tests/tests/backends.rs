@@ -73,6 +73,37 @@ fn native_and_interpreted_agree_on_the_system_models() {
     agree("Platform4", &models::Platform4::default(), 2.0);
 }
 
+// Fig16's generated code split into parts of 40 instructions (by
+// `build.rs`): the registers passed between the parts must reproduce the
+// interpreter exactly, as the unsplit code does.
+mod in_parts {
+    include!(concat!(env!("OUT_DIR"), "/fig16_in_parts.rs"));
+}
+
+#[test]
+fn code_split_into_parts_agrees_with_the_interpreter() {
+    let native = in_parts::Fig16InParts::default();
+    agree("Fig16", &native, 5.0);
+    // The sparse Jacobian and the zero crossings at the start, too.
+    let interp = interpreted("Fig16");
+    let (n, nz) = (native.n_states(), native.n_algebraic());
+    let (mut x, mut z) = (vec![0.0; n], vec![0.0; nz]);
+    native.start(&mut x, &mut z);
+    let mut modes = vec![false; native.n_zero_crossings()];
+    native.initial_modes(0.0, &x, &z, &mut modes);
+    let k = native.jacobian_pattern().len();
+    assert_eq!(native.jacobian_pattern(), interp.jacobian_pattern());
+    let (mut va, mut vb) = (vec![0.0; k], vec![0.0; k]);
+    assert!(native.jacobian_sparse(0.0, &x, &z, &modes, &mut va));
+    assert!(interp.jacobian_sparse(0.0, &x, &z, &modes, &mut vb));
+    assert_eq!(va, vb);
+    let m = native.n_zero_crossings();
+    let (mut za, mut zb) = (vec![0.0; m], vec![0.0; m]);
+    native.zero_crossings(0.0, &x, &z, &modes, &mut za);
+    interp.zero_crossings(0.0, &x, &z, &modes, &mut zb);
+    assert_eq!(za, zb);
+}
+
 #[test]
 fn native_parameters_are_named_and_derived_ones_follow() {
     let mut m = models::LiftingSystem::default();

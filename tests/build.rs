@@ -1,0 +1,25 @@
+//! Generates Fig16's native code split into parts of a few dozen
+//! instructions (`hydro_model!` splits only large models), so that
+//! `tests/backends.rs` can check the split code against the interpreter.
+
+use std::path::PathBuf;
+
+use hydro_dsl::library::Library;
+use hydro_dsl::{analysis, codegen, diagnostic, flatten, ir};
+
+fn main() {
+    let models = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models");
+    println!("cargo:rerun-if-changed={}", models.display());
+    println!("cargo:rerun-if-changed=build.rs");
+    let mut lib = Library::new();
+    lib.load(&Library::builtin_dir());
+    let tape = flatten::flatten(&lib, "Fig16")
+        .and_then(|flat| {
+            let sorted = analysis::analyse(&flat)?;
+            ir::lower(&flat, &sorted)
+        })
+        .unwrap_or_else(|d| panic!("{}", diagnostic::render_all(&d, &lib.sources, false)));
+    let code = codegen::rust_model_in_parts(&tape, "Fig16InParts", 40).to_string();
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    std::fs::write(out.join("fig16_in_parts.rs"), code).expect("OUT_DIR is writable");
+}
