@@ -457,3 +457,45 @@ fn check_compiles_every_model_of_the_file() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(o.stderr.contains("1 model(s) checked"), "{}", o.stderr);
 }
+
+#[test]
+fn a_model_started_at_rest_from_the_command_line() {
+    let d = scratch("at-rest");
+    let file = d.join("rest.hyd");
+    std::fs::write(
+        &file,
+        "model Rest\n  parameter Real u = 3;\n  Real x(start = 1);\nequation\n  0.5 * der(x) = u - x ^ 2;\ninitial equation\n  der(x) = 0;\nend Rest;\n",
+    )
+    .expect("write");
+    let file = file.to_string_lossy().into_owned();
+    let o = run(hydro().args(["check", &file, "--model", "Rest"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        o.stdout
+            .contains("determined by initial equations (start values are guesses): 1: x"),
+        "{}",
+        o.stdout
+    );
+    let out = d.join("rest.csv");
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Rest",
+        "--t-end",
+        "1",
+        "--set",
+        "u=2",
+        "--out",
+        &out.to_string_lossy(),
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let csv = std::fs::read_to_string(&out).expect("csv written");
+    let r = rows(&csv);
+    assert_eq!(r[0], ["time", "x"]);
+    // At rest at x = sqrt(u) for the parameter as set, from the first row on.
+    for row in &r[1..] {
+        let x: f64 = row[1].parse().expect("number");
+        assert!((x - 2f64.sqrt()).abs() < 1e-6, "{row:?}");
+    }
+}

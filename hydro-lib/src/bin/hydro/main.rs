@@ -369,6 +369,14 @@ fn check_model(path: &std::path::Path, name: &str, color: bool) -> ExitCode {
                 .collect()
         )
     ));
+    let init = model.initial_unknowns();
+    if !init.is_empty() {
+        t.push_str(&format!(
+            "  determined by initial equations (start values are guesses): {}{}\n",
+            init.len(),
+            list(init.iter().map(|&i| model.state_name(i)).collect())
+        ));
+    }
     t.push_str(&format!(
         "  equations: {} in the flat model, {} in the solved system\n",
         flat.equations.len(),
