@@ -8,7 +8,7 @@
 //! same arithmetic (`hydro::dsl::ir::pow` for powers), so both backends give
 //! the same numbers.
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
@@ -16,10 +16,6 @@ use quote::{format_ident, quote};
 use crate::ast::{BinOp, UnOp};
 use crate::flat::{Builtin, Expr};
 use crate::ir::{Op, Reg, Tape};
-
-fn r(k: Reg) -> Ident {
-    format_ident!("r{}", k)
-}
 
 fn lit(v: f64) -> TokenStream {
     if v.is_nan() {
@@ -60,13 +56,133 @@ fn f1(b: Builtin, a: TokenStream) -> TokenStream {
     }
 }
 
-/// The statements computing the instructions of `prog`.
-fn program(tape: &Tape, prog: &[u32]) -> TokenStream {
-    let mut out = TokenStream::new();
-    for &i in prog {
-        let dst = r(i);
-        let b = |v: TokenStream| quote!(if #v { 1.0 } else { 0.0 });
-        let value = match tape.ops[i as usize] {
+/// Most instructions in one generated function: per-function work in rustc
+/// and LLVM (scheduling, register allocation) over straight-line code grows
+/// faster than its length, and parts bound it. Measured with
+/// `HYD_BENCH_RUSTC=1 cargo bench -p hydro-tests --bench compiler`: a
+/// cascade of 64 dividers (21k instructions) builds in 44 s in parts of 2000
+/// against 48 s as one function; models up to ~2000 instructions (Fig16 has
+/// 500) are not split at all.
+pub const PART_SIZE: usize = 2000;
+
+/// An entry point of the generated model, for the helper functions its body
+/// is split into: its name, and its output parameters (`dx: &mut [f64]`)
+/// and their names as arguments (`dx`).
+struct Entry {
+    name: &'static str,
+    outs: TokenStream,
+    args: TokenStream,
+}
+
+/// Straight-line code for the instructions of `prog` that hands result `k`
+/// (the value of register `results[k]`) to `write(k, value)` as soon as it
+/// is computed.
+///
+/// Values live in a few reused local variables `s0, s1, …` (a linear scan
+/// over the straight-line code frees a variable after the last read of its
+/// value), and leaves (constants, parameters, states, time, modes) are
+/// written into the expressions that read them. Not one `let` per
+/// instruction: rustc nests one lexical scope per `let` in the debug
+/// information, and a few thousand of them overflowed its stack in a debug
+/// build (a cascade of 16 dividers did); and a local array instead costs
+/// rustc a trait-resolved, bounds-checked index per access.
+///
+/// A program longer than `part_size` is split into `#[inline(never)]`
+/// helper functions (appended to `helpers`, their names to `fn_names`); a
+/// value one part computes and a later one reads passes through a stack
+/// array `c`.
+#[allow(clippy::too_many_arguments)]
+fn program(
+    tape: &Tape,
+    prog: &[u32],
+    results: &[Reg],
+    write: &dyn Fn(usize, TokenStream) -> TokenStream,
+    part_size: usize,
+    entry: &Entry,
+    helpers: &mut TokenStream,
+    fn_names: &mut Vec<String>,
+) -> TokenStream {
+    let leaf = |op: &Op| {
+        matches!(
+            op,
+            Op::Const(_) | Op::Time | Op::State(_) | Op::Alg(_) | Op::Param(_) | Op::Mode(_)
+        )
+    };
+    let part_size = part_size.max(1);
+    let part_of = |pos: usize| pos / part_size;
+    let n_parts = prog.len().div_ceil(part_size).max(1);
+    let mut pos_of: HashMap<Reg, usize> = HashMap::new();
+    for (pos, &i) in prog.iter().enumerate() {
+        pos_of.insert(i, pos);
+    }
+    // Last read of each register within its own part, and the registers
+    // read by a later part (they cross through `c`).
+    let mut last_use: HashMap<Reg, usize> = HashMap::new();
+    let mut cross: HashMap<Reg, usize> = HashMap::new();
+    for (pos, &i) in prog.iter().enumerate() {
+        for a in tape.ops[i as usize].args() {
+            let Some(&def) = pos_of.get(&a) else { continue };
+            if part_of(def) == part_of(pos) {
+                last_use.insert(a, pos);
+            } else if !leaf(&tape.ops[a as usize]) {
+                let n = cross.len();
+                cross.entry(a).or_insert(n);
+            }
+        }
+    }
+    let mut result_of: HashMap<Reg, Vec<usize>> = HashMap::new();
+    for (k, &reg) in results.iter().enumerate() {
+        result_of.entry(reg).or_default().push(k);
+    }
+    let mut read: HashMap<Reg, TokenStream> = HashMap::new();
+    let mut slot_of: HashMap<Reg, usize> = HashMap::new();
+    let mut free: Vec<usize> = Vec::new();
+    let mut n_slots = 0usize;
+    let mut stmts = TokenStream::new();
+    let mut body = TokenStream::new();
+    if n_parts > 1 {
+        let nc = usize_lit(cross.len().max(1));
+        body.extend(quote!(let mut c = [0.0f64; #nc];));
+    }
+    let (outs, args) = (&entry.outs, &entry.args);
+    let mut close_part = |k: usize, stmts: &mut TokenStream, body: &mut TokenStream| {
+        if n_parts == 1 {
+            body.extend(std::mem::take(stmts));
+            return;
+        }
+        let f = format_ident!("{}_part{}", entry.name, k);
+        fn_names.push(f.to_string());
+        let code = std::mem::take(stmts);
+        helpers.extend(quote! {
+            #[inline(never)]
+            fn #f(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], c: &mut [f64], #outs) {
+                #code
+            }
+        });
+        body.extend(quote!(self.#f(t, x, z, modes, &mut c, #args);));
+    };
+    for (pos, &i) in prog.iter().enumerate() {
+        if pos > 0 && part_of(pos) != part_of(pos - 1) {
+            close_part(part_of(pos - 1), &mut stmts, &mut body);
+            // Values of the part just closed are read through `c` from now on.
+            for (reg, &ci) in &cross {
+                if pos_of
+                    .get(reg)
+                    .is_some_and(|&d| part_of(d) == part_of(pos - 1))
+                {
+                    let ci = usize_lit(ci);
+                    read.insert(*reg, quote!(c[#ci]));
+                }
+            }
+            slot_of.clear();
+            free.clear();
+            n_slots = 0;
+        }
+        let op = tape.ops[i as usize];
+        let r =
+            |k: Reg| -> TokenStream { read.get(&k).cloned().unwrap_or_else(|| quote!(f64::NAN)) };
+        let b = |v: TokenStream| quote!((if #v { 1.0 } else { 0.0 }));
+        let value = match op {
             Op::Const(c) => lit(c),
             Op::Time => quote!(t),
             Op::State(k) => {
@@ -149,100 +265,56 @@ fn program(tape: &Tape, prog: &[u32]) -> TokenStream {
                 quote!(if #c != 0.0 { #a } else { #e })
             }
         };
-        out.extend(quote!(let #dst: f64 = #value;));
-    }
-    out
-}
-
-/// Most instructions in one generated function. rustc's (LLVM's) time on a
-/// single straight-line function grows faster than its length; in parts of
-/// bounded size the build time of a model grows linearly with its size.
-pub const PART_SIZE: usize = 1500;
-
-/// The code of an entry point that computes the registers of `prog` and then
-/// reads `results`: the statements for its body and the `#[inline(never)]`
-/// helper functions (associated functions named `{name}_part{k}`) the body
-/// calls. A program of at most `part_size` instructions is one block; a
-/// longer one is split, and the registers one part defines and a later part
-/// (or `results`) reads pass through a stack array.
-fn program_in_parts(
-    tape: &Tape,
-    prog: &[u32],
-    results: &[Reg],
-    name: &str,
-    part_size: usize,
-    fn_names: &mut Vec<String>,
-) -> (TokenStream, TokenStream) {
-    let parts: Vec<&[u32]> = prog.chunks(part_size.max(1)).collect();
-    if parts.len() <= 1 {
-        return (program(tape, prog), TokenStream::new());
-    }
-    let last = parts.len() - 1;
-    let mut defined_in: HashMap<Reg, usize> = HashMap::new();
-    for (k, part) in parts.iter().enumerate() {
-        for &i in *part {
-            defined_in.insert(i, k);
+        if leaf(&op) {
+            read.insert(i, value);
+            continue;
         }
-    }
-    // For each part, the registers it reads that an earlier part defines.
-    let mut imports: Vec<Vec<Reg>> = vec![Vec::new(); parts.len()];
-    let mut slot: HashMap<Reg, usize> = HashMap::new();
-    for (k, part) in parts.iter().enumerate() {
-        let reads = part
-            .iter()
-            .flat_map(|&i| tape.ops[i as usize].args())
-            .chain(if k == last {
-                results.to_vec()
-            } else {
-                Vec::new()
-            });
-        let mut seen = HashSet::new();
-        for a in reads {
-            if defined_in.get(&a).is_some_and(|&d| d < k) && seen.insert(a) {
-                let n = slot.len();
-                slot.entry(a).or_insert(n);
-                imports[k].push(a);
+        // The operands dying here free their variables before the result
+        // takes one.
+        for a in op.args() {
+            if last_use.get(&a) == Some(&pos) {
+                if let Some(k) = slot_of.remove(&a) {
+                    free.push(k);
+                }
             }
         }
-    }
-    let n_slots = usize_lit(slot.len().max(1));
-    let load = |k: usize| -> TokenStream {
-        imports[k]
-            .iter()
-            .map(|&a| {
-                let (reg, i) = (r(a), usize_lit(slot[&a]));
-                quote!(let #reg: f64 = s[#i];)
-            })
-            .collect()
-    };
-    let mut helpers = TokenStream::new();
-    let mut body = quote!(let mut s = [0.0f64; #n_slots];);
-    for (k, part) in parts[..last].iter().enumerate() {
-        let f = format_ident!("{}_part{}", name, k);
-        fn_names.push(f.to_string());
-        let loads = load(k);
-        let code = program(tape, part);
-        let stores: TokenStream = part
-            .iter()
-            .filter_map(|&i| slot.get(&i).map(|&sl| (i, sl)))
-            .map(|(i, sl)| {
-                let (reg, sl) = (r(i), usize_lit(sl));
-                quote!(s[#sl] = #reg;)
-            })
-            .collect();
-        helpers.extend(quote! {
-            #[inline(never)]
-            fn #f(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], s: &mut [f64]) {
-                #loads
-                #code
-                #stores
+        let var = match free.pop() {
+            Some(k) => {
+                let var = format_ident!("s{}", k);
+                stmts.extend(quote!(#var = #value;));
+                (k, var)
             }
-        });
-        body.extend(quote!(self.#f(t, x, z, modes, &mut s);));
+            None => {
+                n_slots += 1;
+                let var = format_ident!("s{}", n_slots - 1);
+                stmts.extend(quote!(let mut #var: f64 = #value;));
+                (n_slots - 1, var)
+            }
+        };
+        let (k, var) = var;
+        for &out in result_of.get(&i).map(Vec::as_slice).unwrap_or(&[]) {
+            stmts.extend(write(out, quote!(#var)));
+        }
+        if let Some(&ci) = cross.get(&i) {
+            let ci = usize_lit(ci);
+            stmts.extend(quote!(c[#ci] = #var;));
+        }
+        if last_use.contains_key(&i) {
+            slot_of.insert(i, k);
+        } else {
+            free.push(k);
+        }
+        read.insert(i, quote!(#var));
     }
-    body.extend(load(last));
-    body.extend(program(tape, parts[last]));
-    (body, helpers)
+    close_part(n_parts - 1, &mut stmts, &mut body);
+    // Results that are leaves (a constant Jacobian entry, a state output).
+    for (k, &reg) in results.iter().enumerate() {
+        if leaf(&tape.ops[reg as usize]) {
+            let v = read.get(&reg).cloned().unwrap_or_else(|| quote!(f64::NAN));
+            body.extend(write(k, v));
+        }
+    }
+    body
 }
 
 /// An expression over parameters (`Var(i)` is `p[i]`).
@@ -447,54 +519,58 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             quote!(z[#i] = #v;)
         })
         .collect();
-    // Associated functions beside the parameter-index constants.
-    let mut fn_names: Vec<String> = vec!["jacobian_values".into()];
+    // One program per entry point, its results written through `write`.
+    let mut helpers = TokenStream::new();
+    let mut fn_names: Vec<String> = Vec::new();
+    let mut emit = |prog: &[u32],
+                    results: &[Reg],
+                    entry: Entry,
+                    write: &dyn Fn(usize, TokenStream) -> TokenStream| {
+        program(
+            tape,
+            prog,
+            results,
+            write,
+            part_size,
+            &entry,
+            &mut helpers,
+            &mut fn_names,
+        )
+    };
+    let entry = |name: &'static str, outs: &[&str]| {
+        let ids: Vec<Ident> = outs.iter().map(|o| format_ident!("{}", o)).collect();
+        Entry {
+            name,
+            outs: quote!(#(#ids: &mut [f64]),*),
+            args: quote!(#(#ids),*),
+        }
+    };
     let results: Vec<Reg> = tape.f.iter().chain(&tape.g).copied().collect();
-    let (eval_prog, eval_parts) = program_in_parts(
-        tape,
+    let nf = tape.f.len();
+    let eval_body = emit(
         &tape.prog_eval,
         &results,
-        "eval",
-        part_size,
-        &mut fn_names,
+        entry("eval", &["dx", "res"]),
+        &|k, v| {
+            if k < nf {
+                let i = usize_lit(k);
+                quote!(dx[#i] = #v;)
+            } else {
+                let i = usize_lit(k - nf);
+                quote!(res[#i] = #v;)
+            }
+        },
     );
-    let eval_f: Vec<TokenStream> = tape
-        .f
-        .iter()
-        .enumerate()
-        .map(|(i, &reg)| {
-            let (i, reg) = (usize_lit(i), r(reg));
-            quote!(dx[#i] = #reg;)
-        })
-        .collect();
-    let eval_g: Vec<TokenStream> = tape
-        .g
-        .iter()
-        .enumerate()
-        .map(|(i, &reg)| {
-            let (i, reg) = (usize_lit(i), r(reg));
-            quote!(res[#i] = #reg;)
-        })
-        .collect();
     let results: Vec<Reg> = tape.jac.iter().map(|j| j.2).collect();
-    let (jac_prog, jac_parts) = program_in_parts(
-        tape,
+    let jac_body = emit(
         &tape.prog_jac,
         &results,
-        "jac",
-        part_size,
-        &mut fn_names,
-    );
-    let jac_sparse: Vec<TokenStream> = tape
-        .jac
-        .iter()
-        .enumerate()
-        .map(|(k, &(_, _, reg))| {
+        entry("jac", &["values"]),
+        &|k, v| {
             let k = usize_lit(k);
-            let reg = r(reg);
-            quote!(values[#k] = #reg;)
-        })
-        .collect();
+            quote!(values[#k] = #v;)
+        },
+    );
     let pattern: Vec<TokenStream> = tape
         .jac
         .iter()
@@ -504,95 +580,51 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         })
         .collect();
     let results: Vec<Reg> = tape.relations.iter().map(|r| r.zc).collect();
-    let (zc_prog, zc_parts) = program_in_parts(
-        tape,
-        &tape.prog_zc,
-        &results,
-        "zc",
-        part_size,
-        &mut fn_names,
-    );
-    let zc_set: Vec<TokenStream> = tape
-        .relations
-        .iter()
-        .enumerate()
-        .map(|(i, rel)| {
-            let (i, reg) = (usize_lit(i), r(rel.zc));
-            quote!(zc[#i] = #reg;)
-        })
-        .collect();
+    let zc_body = emit(&tape.prog_zc, &results, entry("zc", &["zc"]), &|k, v| {
+        let k = usize_lit(k);
+        quote!(zc[#k] = #v;)
+    });
     let results: Vec<Reg> = tape.outputs.iter().map(|o| o.1).collect();
-    let (out_prog, out_parts) = program_in_parts(
-        tape,
-        &tape.prog_out,
-        &results,
-        "out",
-        part_size,
-        &mut fn_names,
-    );
-    let out_set: Vec<TokenStream> = tape
-        .outputs
-        .iter()
-        .enumerate()
-        .map(|(i, (_, reg))| {
-            let (i, reg) = (usize_lit(i), r(*reg));
-            quote!(y[#i] = #reg;)
-        })
-        .collect();
+    let out_body = emit(&tape.prog_out, &results, entry("out", &["y"]), &|k, v| {
+        let k = usize_lit(k);
+        quote!(y[#k] = #v;)
+    });
     // The initialization problem, only where the model has one.
-    let (init_fns, init_parts) = if tape.init_states.is_empty() {
-        (TokenStream::new(), TokenStream::new())
+    let init_fns = if tape.init_states.is_empty() {
+        TokenStream::new()
     } else {
         let k = tape.init_res.len();
         let states: Vec<Literal> = tape.init_states.iter().map(|&i| usize_lit(i)).collect();
-        let (prog, parts) = program_in_parts(
-            tape,
+        let res_body = emit(
             &tape.prog_init,
             &tape.init_res,
-            "init",
-            part_size,
-            &mut fn_names,
+            entry("init", &["res"]),
+            &|i, v| {
+                let i = usize_lit(i);
+                quote!(res[#i] = #v;)
+            },
         );
-        let set: Vec<TokenStream> = tape
-            .init_res
-            .iter()
-            .enumerate()
-            .map(|(i, &reg)| {
-                let (i, reg) = (usize_lit(i), r(reg));
-                quote!(res[#i] = #reg;)
-            })
-            .collect();
         let results: Vec<Reg> = tape.init_jac.iter().map(|j| j.2).collect();
-        let (jac_prog, jac_parts) = program_in_parts(
-            tape,
+        let jac_body = emit(
             &tape.prog_init_jac,
             &results,
-            "init_jac",
-            part_size,
-            &mut fn_names,
-        );
-        let jac_set: Vec<TokenStream> = tape
-            .init_jac
-            .iter()
-            .map(|&(row, col, reg)| {
+            entry("init_jac", &["jac"]),
+            &|e, v| {
+                let (row, col, _) = tape.init_jac[e];
                 let idx = usize_lit(row + col * k);
-                let reg = r(reg);
-                quote!(jac[#idx] = #reg;)
-            })
-            .collect();
-        let fns = quote! {
+                quote!(jac[#idx] = #v;)
+            },
+        );
+        quote! {
             fn initial_unknowns(&self) -> &[usize] { &[#(#states),*] }
             fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
-                #prog
-                #(#set)*
+                #res_body
             }
             fn initial_jacobian(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], jac: &mut [f64]) -> bool {
-                #jac_prog
-                #(#jac_set)*
+                #jac_body
                 true
             }
-        };
-        (fns, quote!(#parts #jac_parts))
+        }
     };
     // Named parameter indices: `Fig16::F_A`, `Fig16::cylA_m`.
     // Names the impl already uses are taken.
@@ -606,6 +638,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         "TIME_RELATION",
         "PATTERN",
         "default",
+        "jacobian_values",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -644,7 +677,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             th: [f64; #nzc],
         }
 
-        #[allow(non_upper_case_globals, unused_parens, unused_variables, dead_code, clippy::all)]
+        #[allow(non_upper_case_globals, unused_parens, unused_variables, unused_mut, unused_assignments, dead_code, clippy::all)]
         impl #ty {
             #(#consts)*
             /// Parameter names, in index order.
@@ -678,15 +711,10 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             /// The Jacobian's non-zeros, in the order of `PATTERN`.
             #[inline(never)]
             fn jacobian_values(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], values: &mut [f64]) {
-                #jac_prog
-                #(#jac_sparse)*
+                #jac_body
             }
 
-            #eval_parts
-            #jac_parts
-            #zc_parts
-            #out_parts
-            #init_parts
+            #helpers
 
             fn recompute(&mut self) {
                 let mut p = [0.0f64; #np];
@@ -706,7 +734,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             }
         }
 
-        #[allow(unused_variables, unused_mut, unused_parens, clippy::all)]
+        #[allow(unused_variables, unused_mut, unused_parens, unused_assignments, clippy::all)]
         impl ::hydro::Model for #ty {
             fn n_states(&self) -> usize { #nx }
             fn n_algebraic(&self) -> usize { #nz }
@@ -733,9 +761,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             #init_fns
             #[inline]
             fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
-                #eval_prog
-                #(#eval_f)*
-                #(#eval_g)*
+                #eval_body
             }
             fn jacobian_dense(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], jac: &mut [f64]) -> bool {
                 let mut values = [0.0f64; #nnz];
@@ -751,8 +777,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 true
             }
             fn zero_crossings(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], zc: &mut [f64]) {
-                #zc_prog
-                #(#zc_set)*
+                #zc_body
             }
             fn initial_modes(&self, t: f64, x: &[f64], z: &[f64], modes: &mut [bool]) {
                 let mut zc = [0.0f64; #nzc];
@@ -779,8 +804,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 #(#after)*
             }
             fn outputs(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], y: &mut [f64]) {
-                #out_prog
-                #(#out_set)*
+                #out_body
             }
         }
     }
