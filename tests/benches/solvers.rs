@@ -4,6 +4,16 @@
 //! diffsol crate's BDF driven by the very same model functions.
 //!
 //! Run: `cargo bench -p hydro-tests --bench solvers [--features diffsol]`
+//!
+//! Environment: `REPS` (runs per case, best wall time kept; default 5 for
+//! the test set, 3 for Fig16, the same for both solvers), `RTOL` (only this
+//! tolerance, e.g. `1e-6`), `VARIANT` (only this variant of Fig16: a hydro one or `diffsol`),
+//! `REF_RTOL` (tolerance of Fig16's reference run). The measured runs go
+//! through `measured`, so that `valgrind --tool=callgrind
+//! --toggle-collect='*measured*'` counts the instructions of those alone.
+
+// `simulate`'s error carries the partial trajectory by design
+#![allow(clippy::result_large_err)]
 
 use std::time::Instant;
 
@@ -16,6 +26,32 @@ use hydro_tests::problems::{self, mescd, scd, Problem};
 mod peer;
 
 const RTOLS: [f64; 3] = [1e-4, 1e-6, 1e-8];
+
+/// Runs per case (`REPS`, else `default`).
+pub fn reps(default: usize) -> usize {
+    std::env::var("REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+        .max(1)
+}
+
+/// The tolerances to run (`RTOL` selects one).
+fn rtols() -> Vec<f64> {
+    match std::env::var("RTOL")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+    {
+        Some(r) => RTOLS.iter().copied().filter(|&x| x == r).collect(),
+        None => RTOLS.to_vec(),
+    }
+}
+
+/// A measured run (not inlined: the name is a callgrind toggle).
+#[inline(never)]
+pub fn measured<T>(f: impl FnOnce() -> T) -> T {
+    std::hint::black_box(f())
+}
 
 fn header() {
     println!(
@@ -45,7 +81,7 @@ fn line(
 
 /// Best of `reps` runs (wall time), counters of the last.
 fn run_testset<M: Model>(p: &Problem<M>, atol_factor: f64) {
-    for rtol in RTOLS {
+    for rtol in rtols() {
         let atol = rtol * atol_factor;
         let opts = SimulationOptions {
             t0: 0.0,
@@ -59,9 +95,9 @@ fn run_testset<M: Model>(p: &Problem<M>, atol_factor: f64) {
         };
         let mut best = f64::INFINITY;
         let mut last = None;
-        for _ in 0..5 {
+        for _ in 0..reps(5) {
             let start = Instant::now();
-            let r = simulate(&p.model, &opts);
+            let r = measured(|| simulate(&p.model, &opts));
             best = best.min(start.elapsed().as_secs_f64() * 1e3);
             last = Some(r);
         }
@@ -217,7 +253,7 @@ fn run_fig16() {
         ("hydro-bdf", hydro::Method::Bdf, 0.02, false),
         ("hydro-nt0.2", hydro::Method::Ndf, 0.2, false),
     ];
-    for rtol in RTOLS {
+    for rtol in rtols() {
         for (name, method, newton_tol, stald) in variants {
             if let Ok(v) = std::env::var("VARIANT") {
                 if v != name {
@@ -230,9 +266,9 @@ fn run_fig16() {
             opts.solver.stability_limit_detection = stald;
             let mut best = f64::INFINITY;
             let mut last = None;
-            for _ in 0..3 {
+            for _ in 0..reps(3) {
                 let start = Instant::now();
-                let r = simulate(&model, &opts);
+                let r = measured(|| simulate(&model, &opts));
                 best = best.min(start.elapsed().as_secs_f64() * 1e3);
                 last = Some(r);
             }
@@ -257,7 +293,9 @@ fn run_fig16() {
             }
         }
         #[cfg(feature = "diffsol")]
-        peer::run_fig16(&model, rtol, &ranges, &reference, range_error);
+        if std::env::var("VARIANT").map_or(true, |v| v == "diffsol") {
+            peer::run_fig16(&model, rtol, &ranges, &reference, range_error);
+        }
     }
 }
 

@@ -27,12 +27,20 @@ pub trait LinearSolver {
 
 /// Dense LU with partial pivoting, in place, allocation-free after the
 /// first factorization of a given size.
+///
+/// Tuned for the many solves per factorization of a modified Newton
+/// iteration on small systems: the reciprocals of the pivots are kept, so
+/// the back substitution multiplies instead of dividing (a chain of `n`
+/// dependent divisions was a third of the solve time on an 11×11 system),
+/// and the row interchanges are applied in one pass at the start.
 #[derive(Debug, Default, Clone)]
 pub struct DenseLu {
     n: usize,
     /// the factors, column-major: unit lower L below the diagonal, U on and
     /// above it
     lu: Vec<f64>,
+    /// reciprocals of the diagonal of U
+    inv_diag: Vec<f64>,
     /// row interchanges: at step k rows k and piv[k] were swapped
     piv: Vec<usize>,
     ok: bool,
@@ -51,15 +59,17 @@ impl LinearSolver for DenseLu {
         self.n = n;
         self.lu.resize(n * n, 0.0);
         self.piv.resize(n, 0);
+        self.inv_diag.resize(n, 0.0);
         self.lu.copy_from_slice(a.as_slice());
         self.ok = false;
         let lu = &mut self.lu;
         for k in 0..n {
             // pivot search in column k
+            let colk = &lu[k * n..(k + 1) * n];
             let mut p = k;
-            let mut best = lu[k + k * n].abs();
-            for i in k + 1..n {
-                let v = lu[i + k * n].abs();
+            let mut best = colk[k].abs();
+            for (i, v) in colk.iter().enumerate().skip(k + 1) {
+                let v = v.abs();
                 if v > best {
                     best = v;
                     p = i;
@@ -75,17 +85,17 @@ impl LinearSolver for DenseLu {
                 }
             }
             let inv = 1.0 / lu[k + k * n];
-            for i in k + 1..n {
-                lu[i + k * n] *= inv;
+            self.inv_diag[k] = inv;
+            for v in &mut lu[k * n + k + 1..(k + 1) * n] {
+                *v *= inv;
             }
-            for j in k + 1..n {
-                let akj = lu[k + j * n];
+            let (left, right) = lu.split_at_mut((k + 1) * n);
+            let colk = &left[k * n + k + 1..];
+            for colj in right.chunks_exact_mut(n) {
+                let akj = colj[k];
                 if akj != 0.0 {
-                    let (left, right) = lu.split_at_mut(j * n);
-                    let colk = &left[k * n..(k + 1) * n];
-                    let colj = &mut right[..n];
-                    for i in k + 1..n {
-                        colj[i] -= colk[i] * akj;
+                    for (c, l) in colj[k + 1..].iter_mut().zip(colk) {
+                        *c -= l * akj;
                     }
                 }
             }
@@ -101,33 +111,73 @@ impl LinearSolver for DenseLu {
             b.fill(f64::NAN);
             return;
         }
-        let lu = &self.lu;
-        for k in 0..n {
-            let p = self.piv[k];
-            if p != k {
-                b.swap(k, p);
-            }
+        if n == 0 {
+            return;
         }
-        // forward: unit lower triangular
-        for j in 0..n {
-            let bj = b[j];
-            if bj != 0.0 {
-                let col = &lu[j * n..(j + 1) * n];
-                for i in j + 1..n {
-                    b[i] -= col[i] * bj;
+        let (lu, inv, piv) = (&self.lu[..n * n], &self.inv_diag[..n], &self.piv[..n]);
+        // small systems (lumped hydraulic models): a copy of the kernel per
+        // size, with constant loop bounds, which the compiler unrolls; the
+        // loop overhead of the generic kernel was most of its cost at n = 11
+        macro_rules! fixed {
+            ($($k:literal)*) => {
+                match n {
+                    $($k => solve_fixed::<$k>(lu, inv, piv, b),)*
+                    _ => solve_general(n, lu, inv, piv, b),
                 }
-            }
+            };
         }
-        // backward: upper triangular
-        for j in (0..n).rev() {
-            let col = &lu[j * n..(j + 1) * n];
-            b[j] /= col[j];
-            let bj = b[j];
-            if bj != 0.0 {
-                for i in 0..j {
-                    b[i] -= col[i] * bj;
-                }
-            }
+        fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+    }
+}
+
+/// `b ← A⁻¹ b` from the factors of [`DenseLu`], for `n = N`.
+#[inline(always)]
+fn solve_fixed<const N: usize>(lu: &[f64], inv: &[f64], piv: &[usize], b: &mut [f64]) {
+    let (Some(lu), Some(inv), Some(piv)) = (lu.get(..N * N), inv.get(..N), piv.get(..N)) else {
+        return;
+    };
+    let Some(b) = b.get_mut(..N) else {
+        return;
+    };
+    for (k, &p) in piv.iter().enumerate() {
+        b.swap(k, p);
+    }
+    for j in 0..N {
+        let bj = b[j];
+        for i in j + 1..N {
+            b[i] -= lu[i + j * N] * bj;
+        }
+    }
+    for j in (0..N).rev() {
+        let bj = b[j] * inv[j];
+        b[j] = bj;
+        for i in 0..j {
+            b[i] -= lu[i + j * N] * bj;
+        }
+    }
+}
+
+/// `b ← A⁻¹ b` from the factors of [`DenseLu`], any `n`.
+fn solve_general(n: usize, lu: &[f64], inv: &[f64], piv: &[usize], b: &mut [f64]) {
+    for (k, &p) in piv.iter().enumerate() {
+        b.swap(k, p);
+    }
+    // forward: unit lower triangular, by columns
+    for (j, col) in lu.chunks_exact(n).enumerate() {
+        let (head, tail) = b.split_at_mut(j + 1);
+        let bj = head[j];
+        for (bi, l) in tail.iter_mut().zip(&col[j + 1..]) {
+            *bi -= l * bj;
+        }
+    }
+    // backward: upper triangular, by columns, multiplying by the reciprocal
+    // pivots
+    for (j, col) in lu.chunks_exact(n).enumerate().rev() {
+        let (head, tail) = b.split_at_mut(j);
+        let bj = tail[0] * inv[j];
+        tail[0] = bj;
+        for (bi, u) in head.iter_mut().zip(&col[..j]) {
+            *bi -= u * bj;
         }
     }
 }

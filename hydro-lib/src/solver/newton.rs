@@ -80,23 +80,38 @@ pub fn corrector<L: LinearSolver>(
                 *v *= scaling;
             }
         }
-        if bs.iter().any(|v| !v.is_finite()) {
-            let k = bs.iter().position(|v| !v.is_finite()).unwrap_or(0);
-            return NewtonOutcome::NonFinite(m + 1, k);
-        }
-        let norm = wrms(bs, w);
+        // one pass: the norm, the worst component, the update
+        let mut sum = 0.0;
         let mut wmax = -1.0;
-        for (i, (v, wi)) in bs.iter().zip(w).enumerate() {
-            let q = (v / wi).abs();
-            if q > wmax {
-                wmax = q;
-                *worst = i;
+        let mut imax = 0;
+        for (i, (((v, wi), yi), di)) in bs
+            .iter()
+            .zip(w)
+            .zip(y.iter_mut())
+            .zip(d.iter_mut())
+            .enumerate()
+        {
+            let q = v / wi;
+            sum += q * q;
+            let a = q.abs();
+            if a > wmax {
+                wmax = a;
+                imax = i;
             }
-        }
-        for ((yi, di), v) in y.iter_mut().zip(d.iter_mut()).zip(bs.iter()) {
             *yi += v;
             *di += v;
         }
+        if !sum.is_finite() {
+            if let Some(k) = bs.iter().position(|v| !v.is_finite()) {
+                return NewtonOutcome::NonFinite(m + 1, k);
+            }
+        }
+        *worst = imax;
+        let norm = if bs.is_empty() {
+            0.0
+        } else {
+            (sum / bs.len() as f64).sqrt()
+        };
         if m > 0 {
             *rate = (0.3 * *rate).max(norm / old_norm);
         }

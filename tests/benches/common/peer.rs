@@ -152,10 +152,10 @@ pub fn run_testset<M: Model>(p: &Problem<M>, rtol: f64, atol: f64) {
     let atols = vec![atol; nn];
     let mut best = f64::INFINITY;
     let mut last = None;
-    for _ in 0..5 {
+    for _ in 0..super::reps(5) {
         let sh = Shared::new(&p.model, vec![false; p.model.n_zero_crossings()]);
         let start = Instant::now();
-        let r = solve_plain(&sh, rtol, &atols, &y0, p.t_end);
+        let r = super::measured(|| solve_plain(&sh, rtol, &atols, &y0, p.t_end));
         best = best.min(start.elapsed().as_secs_f64() * 1e3);
         last = Some((r, sh.f_evals.get(), sh.jac_evals.get()));
     }
@@ -185,9 +185,14 @@ pub fn run_fig16<M: Model>(
 ) {
     let t_end = 5.0;
     let atol: Vec<f64> = ranges.iter().map(|r| rtol * r).collect();
-    let start = Instant::now();
-    let result = fig16_once(model, rtol, &atol, t_end, reference);
-    let ms = start.elapsed().as_secs_f64() * 1e3;
+    // best of as many runs as hydro gets
+    let mut ms = f64::INFINITY;
+    let mut result = Err(String::new());
+    for _ in 0..super::reps(3) {
+        let start = Instant::now();
+        result = super::measured(|| fig16_once(model, rtol, &atol, t_end, reference));
+        ms = ms.min(start.elapsed().as_secs_f64() * 1e3);
+    }
     match result {
         Ok((tr, stats, f, jac, events)) => {
             let err = range_error(&tr, reference);
