@@ -34,14 +34,16 @@
 //!   reaches a smaller error, for a few more f evaluations;
 //! * NDF (the default) needs fewer steps than BDF at equal error there.
 //!
-//! An order-capping heuristic for stability-limited steps exists
-//! (`stability_limit_detection`, off by default): at constant step and
-//! order >= 3 it lowers the order cap when the error estimate grows by more
-//! than 30 % per step over three steps (the signature of a parasitic mode
-//! outside the order's stability region), and raises the cap again after
-//! 300 steps. On Fig16 its effect is mixed (fewer steps at rtol 1e-4, about
-//! equal at 1e-6, worse at 1e-8), so it is not yet a substitute for CVODE's
-//! STALD.
+//! Stability limit detection (`stability_limit_detection`, off by default)
+//! follows Hindmarsh's STALD (CVODE's `cvSLdet`, first case only): at
+//! orders 3 and above, when the weighted norms of the differences of orders k-1..k+1 all
+//! grow by one consistent factor |ρ| > 0.98 per step over five steps, with
+//! successive orders of one size (a single mode, not the smooth solution),
+//! the step is at the stability boundary of the order; the order is lowered
+//! and capped for 300 steps. On Fig16 it cuts steps and rejections (rtol
+//! 1e-6: 8.2k steps and 1.0k rejections instead of 9.5k and 1.6k) but the
+//! achieved error grows (1.6e-3 instead of 5.3e-4 of range; at 1e-4 0.20
+//! instead of 0.027), so it is not on by default; at 1e-8 it never fires.
 
 #![allow(clippy::needless_range_loop)] // index loops over small numeric arrays
 
@@ -64,6 +66,10 @@ const DGMAX: f64 = 0.3;
 const MSBP: usize = 20;
 /// accepted steps after which a lowered order cap is raised again
 const STALD_RELAX: usize = 300;
+/// steps of history the stability limit detection looks at
+const SLD_WINDOW: usize = 5;
+/// a characteristic root of modulus above this is at the stability limit
+const SLD_RRCUT: f64 = 0.98;
 /// a step increase smaller than this is not worth a change
 const GROW_THRESHOLD: f64 = 1.2;
 /// after a successful step, shrink only below this factor
@@ -168,8 +174,13 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     // stability limit detection (order capping heuristic)
     order_cap: usize,
     cap_steps: usize,
-    /// consecutive steps with a geometrically growing error estimate
-    win_attempts: usize,
+    /// stability limit detection: `ln ‖∇^j y‖` for `j = k-1, k, k+1` over
+    /// the last accepted steps at order `sld_order`, newest first
+    sld_hist: [[f64; 3]; SLD_WINDOW],
+    sld_len: usize,
+    sld_order: usize,
+    /// steps the order was lowered by the stability limit detection
+    pub stald_reductions: usize,
 }
 
 impl<'m, M: Model> Bdf<'m, M, DenseLu> {
@@ -293,7 +304,10 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             accept_all: false,
             order_cap: opts.max_order,
             cap_steps: 0,
-            win_attempts: 0,
+            sld_hist: [[0.0; 3]; SLD_WINDOW],
+            sld_len: 0,
+            sld_order: 0,
+            stald_reductions: 0,
         })
     }
 
@@ -421,7 +435,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.rate = 1.0;
         self.order_cap = self.max_order;
         self.cap_steps = 0;
-        self.win_attempts = 0;
+        self.sld_len = 0;
         Ok(())
     }
 
@@ -814,23 +828,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                     *a += b;
                 }
             }
-            // stability limit detection (heuristic): at constant step and
-            // order >= 3, an error estimate growing geometrically over
-            // several steps is the signature of a parasitic mode outside the
-            // stability region of the order, not of accuracy; step down
-            if self.stald && k >= 3 && self.k_used == k && self.h_used == h {
-                if err_norm > 0.1 && err_norm > 1.3 * self.last_err_norm {
-                    self.win_attempts += 1;
-                } else {
-                    self.win_attempts = 0;
-                }
-                if self.win_attempts >= 3 {
-                    self.order_cap = k - 1;
-                    self.cap_steps = 0;
-                    self.win_attempts = 0;
-                }
-            } else {
-                self.win_attempts = 0;
+            if self.stald {
+                self.detect_stability_limit(k);
             }
             self.t_old = self.t;
             self.t = t_new;
@@ -908,6 +907,93 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
     }
 
+    /// Stability limit detection in the spirit of Hindmarsh's STALD
+    /// (CVODE's `cvSLdet`): after an accepted step at order `k >= 3`,
+    /// record the weighted norms of `∇^{k-1} y`, `∇^k y`, `∇^{k+1} y` (the
+    /// scaled derivatives behind the order selection of orders `k-2..k`).
+    /// When a single mode `ρ^n` dominates them, each norm grows by the same
+    /// factor `|ρ|` per step, and the norms of successive orders are of one
+    /// size (`|1 - 1/ρ|` apart, O(1) for a mode with `hλ` far from 0; for a
+    /// smooth, well-resolved solution they fall off like `h/τ` instead).
+    /// A physical mode that decays but is not damped by the method
+    /// (`|ρ| > 0.98`) means `hλ` sits at or beyond the boundary of the
+    /// stability region of order `k`, which for orders 3..5 does not contain
+    /// the imaginary axis: the order is lowered (and capped for a while),
+    /// as CVODE does, instead of letting the error test cut the step again
+    /// and again.
+    ///
+    /// The estimate of `|ρ|` is the mean of the per-step ratios over the
+    /// window; it is used only when the ratios of each order are consistent
+    /// over the window and the three orders agree, as in CVODE's first
+    /// (and most common) case; the quadratic fits of its other cases are not
+    /// implemented.
+    fn detect_stability_limit(&mut self, k: usize) {
+        if k < 3 {
+            self.sld_len = 0;
+            return;
+        }
+        if self.sld_order != k {
+            self.sld_order = k;
+            self.sld_len = 0;
+        }
+        let nn = self.nn;
+        let mut entry = [0.0; 3];
+        for (jj, e) in entry.iter_mut().enumerate() {
+            let row = k - 1 + jj;
+            let r = &self.d[row * nn..(row + 1) * nn];
+            let mut s = 0.0;
+            for i in 0..nn {
+                let q = r[i] / self.w[i];
+                s += q * q;
+            }
+            *e = (s / nn.max(1) as f64).sqrt().ln();
+        }
+        if entry.iter().any(|v| !v.is_finite()) {
+            self.sld_len = 0;
+            return;
+        }
+        self.sld_hist.copy_within(0..SLD_WINDOW - 1, 1);
+        self.sld_hist[0] = entry;
+        self.sld_len = (self.sld_len + 1).min(SLD_WINDOW);
+        if self.sld_len < SLD_WINDOW {
+            return;
+        }
+        // per-step log ratios of each order, their mean and spread
+        let mut means = [0.0; 3];
+        for jj in 0..3 {
+            let mut lo = f64::INFINITY;
+            let mut hi = f64::NEG_INFINITY;
+            let mut sum = 0.0;
+            for i in 0..SLD_WINDOW - 1 {
+                let r = self.sld_hist[i][jj] - self.sld_hist[i + 1][jj];
+                lo = lo.min(r);
+                hi = hi.max(r);
+                sum += r;
+            }
+            // inconsistent ratios: no single dominant mode
+            if hi - lo > 0.4 {
+                return;
+            }
+            means[jj] = sum / (SLD_WINDOW - 1) as f64;
+        }
+        let mean = (means[0] + means[1] + means[2]) / 3.0;
+        if means.iter().any(|m| (m - mean).abs() > 0.1) {
+            return;
+        }
+        // a mode, not the smooth part: successive orders of one size
+        let newest = self.sld_hist[0];
+        if newest[1] - newest[0] < -2.3 || newest[2] - newest[1] < -2.3 {
+            return;
+        }
+        let rr = mean.exp();
+        if rr > SLD_RRCUT {
+            self.order_cap = k - 1;
+            self.cap_steps = 0;
+            self.sld_len = 0;
+            self.stald_reductions += 1;
+        }
+    }
+
     /// Order and step size for the next step (call after a step that is
     /// kept, once the interpolant is no longer needed).
     pub fn select_next(&mut self) {
@@ -924,7 +1010,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         let safety = 0.9 * (2.0 * self.newton.max_iters as f64 + 1.0)
             / (2.0 * self.newton.max_iters as f64 + self.last_iters as f64);
-        if self.n_equal < k + 1 {
+        if self.n_equal < k + 1 && k <= self.order_cap {
             return;
         }
         for i in 0..nn {

@@ -81,10 +81,11 @@ pub struct SolverOptions {
     /// use the model's analytic Jacobian if it has one (else finite
     /// differences)
     pub analytic_jacobian: bool,
-    /// stability limit detection (experimental heuristic, off by default):
-    /// lower the order when the error estimate grows geometrically at
-    /// constant step and order >= 3, which suggests that the step is limited
-    /// by the stability of an oscillatory mode rather than by accuracy
+    /// stability limit detection in the spirit of CVODE's STALD (off by
+    /// default): lower the order when the scaled differences of orders
+    /// k-1..k+1 (k >= 3) grow by one consistent factor near or above 1 per
+    /// step, the signature of a lightly damped mode at the boundary of the
+    /// order's stability region (see [`bdf`])
     pub stability_limit_detection: bool,
     /// the largest number of mode iterations at one event instant
     pub max_event_iterations: usize,
