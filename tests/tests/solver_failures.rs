@@ -189,3 +189,87 @@ fn invalid_tolerances_are_rejected() {
         other => panic!("unexpected {other:?}"),
     }
 }
+
+/// `x' = -1`, `0 = s(x)·(z - x)` with `s(x) = max(x - 0.5, 0)`: for
+/// `x <= 0.5` (from t = 0.5 on) the algebraic equation no longer depends on
+/// `z`, so the iteration matrix is singular in the column of `z`.
+struct LosesItsAlgebraicVariable;
+
+impl Model for LosesItsAlgebraicVariable {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_algebraic(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        2
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn algebraic_name(&self, _i: usize) -> &str {
+        "z"
+    }
+    fn output_name(&self, i: usize) -> &str {
+        ["x", "z"][i]
+    }
+    fn start(&self, x: &mut [f64], z: &mut [f64]) {
+        x[0] = 1.0;
+        z[0] = 1.0;
+    }
+    fn eval(&self, _t: f64, x: &[f64], z: &[f64], _m: &[bool], f: &mut [f64], g: &mut [f64]) {
+        f[0] = -1.0;
+        g[0] = (x[0] - 0.5).max(0.0) * (z[0] - x[0]);
+    }
+    fn jacobian_dense(&self, _t: f64, x: &[f64], z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        // column-major [x, z] × [x, z]
+        let s = (x[0] - 0.5).max(0.0);
+        let ds = if x[0] > 0.5 { 1.0 } else { 0.0 };
+        j[0] = 0.0;
+        j[1] = ds * (z[0] - x[0]) - s;
+        j[2] = 0.0;
+        j[3] = s;
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+        y[1] = z[0];
+    }
+}
+
+#[test]
+fn singular_iteration_matrix_is_reported() {
+    let mut o = opts(2.0);
+    // many steps, so that the Jacobian is re-evaluated (every 50 steps) at
+    // a point past t = 0.5
+    o.solver.max_step = 0.005;
+    let (err, tr) = match simulate(&LosesItsAlgebraicVariable, &o) {
+        Ok(_) => panic!("a singular iteration matrix must stop the run"),
+        Err(v) => v,
+    };
+    println!("{err}; stats {:?}", tr.stats);
+    let SolverError::SingularMatrix { t, h, ref variable } = err else {
+        panic!("expected SingularMatrix, got {err:?}");
+    };
+    assert_eq!(variable, "z");
+    assert_eq!(err.variable(), "z");
+    // singular only where x = 1 - t <= 0.5; reported at the start of the
+    // step, within at most 50 steps of 0.005 (plus the cuts) past it
+    assert!((0.5..=0.75).contains(&t), "t = {t}");
+    assert!(h > 0.0 && h <= 0.005, "h = {h}");
+    assert!((tr.t_reached - t).abs() < 1e-12);
+    // the trajectory up to the failure: x = 1 - t exactly (BDF is exact
+    // on linear solutions), z = x while the equation determines it
+    assert!(!tr.is_empty());
+    for i in 0..tr.len() {
+        let (ti, row) = (tr.t[i], tr.row(i));
+        assert!(ti <= t + 1e-12);
+        assert!((row[0] - (1.0 - ti)).abs() < 1e-9, "x({ti}) = {}", row[0]);
+        if ti < 0.45 {
+            assert!((row[1] - row[0]).abs() < 1e-6, "z({ti}) = {}", row[1]);
+        }
+    }
+    // outputs every 0.02 up to the failure
+    assert_eq!(tr.len(), (t / 0.02).floor() as usize + 1);
+}
