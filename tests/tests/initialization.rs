@@ -1,7 +1,7 @@
 //! Initial equations beyond start values: steady-state initialization
 //! (`der(x) = 0`), an initial equation on an eliminated variable, one that
 //! needs the algebraic unknowns of a DAE, and a hydraulic node at rest. Both
-//! backends (the native type from the inline form of `hydro_model!` and the
+//! backends (the native type from `hydro_model!` and the
 //! interpreted tape) are checked against closed forms or an independent
 //! scalar root.
 
@@ -9,10 +9,14 @@ use hydro::interpreted::InterpretedModel;
 use hydro::{hydro_model, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
 use hydro_dsl::library::Library;
 
-fn interpreted(src: &str, name: &str) -> InterpretedModel {
+/// The models, for both backends: `hydro_model!` reads the file at compile
+/// time, the interpreter the same text.
+const MODELS: &str = include_str!("data/initialization.hyd");
+
+fn interpreted(name: &str) -> InterpretedModel {
     let mut lib = Library::new();
     lib.load(&Library::builtin_dir());
-    lib.load_text("init.hyd", src);
+    lib.load_text("initialization.hyd", MODELS);
     match InterpretedModel::compile(&lib, name) {
         Ok((m, _)) => m,
         Err(d) => panic!("{name} does not compile: {d:?}"),
@@ -41,37 +45,11 @@ fn column(traj: &hydro::Trajectory, name: &str) -> Vec<f64> {
         .unwrap_or_else(|| panic!("no column {name}"))
 }
 
-const LAG: &str = r#"
-model Lag "tau*x' = u - x^2, started at rest: x(0) = sqrt(u)"
-  parameter Real tau = 0.5, u = 3;
-  Real x(start = 1);
-  Real y "an eliminated variable";
-equation
-  tau * der(x) = u - x ^ 2;
-  y = 2 * x;
-initial equation
-  der(x) = 0;
-end Lag;
-"#;
-hydro_model!(
-    Lag,
-    r#"
-model Lag "tau*x' = u - x^2, started at rest: x(0) = sqrt(u)"
-  parameter Real tau = 0.5, u = 3;
-  Real x(start = 1);
-  Real y "an eliminated variable";
-equation
-  tau * der(x) = u - x ^ 2;
-  y = 2 * x;
-initial equation
-  der(x) = 0;
-end Lag;
-"#
-);
+hydro_model!(Lag from "tests/data/initialization.hyd");
 
 #[test]
 fn steady_state_initialization_starts_at_rest() {
-    let interp = interpreted(LAG, "Lag");
+    let interp = interpreted("Lag");
     let native = Lag::default();
     assert_eq!(interp.initial_unknowns(), &[0]);
     assert_eq!(native.initial_unknowns(), &[0]);
@@ -88,37 +66,11 @@ fn steady_state_initialization_starts_at_rest() {
     }
 }
 
-const ON_OUTPUT: &str = r#"
-model OnOutput "x' = -x/tau with the initial value given through y = 2x + 1"
-  parameter Real tau = 0.25;
-  Real x(start = 0);
-  Real y;
-equation
-  der(x) = -x / tau;
-  y = 2 * x + 1;
-initial equation
-  y = 5;
-end OnOutput;
-"#;
-hydro_model!(
-    OnOutput,
-    r#"
-model OnOutput "x' = -x/tau with the initial value given through y = 2x + 1"
-  parameter Real tau = 0.25;
-  Real x(start = 0);
-  Real y;
-equation
-  der(x) = -x / tau;
-  y = 2 * x + 1;
-initial equation
-  y = 5;
-end OnOutput;
-"#
-);
+hydro_model!(OnOutput from "tests/data/initialization.hyd");
 
 #[test]
 fn an_initial_equation_on_an_eliminated_variable_sets_the_state() {
-    let interp = interpreted(ON_OUTPUT, "OnOutput");
+    let interp = interpreted("OnOutput");
     let native = OnOutput::default();
     let sims: [&dyn Fn(&SimulationOptions) -> hydro::Trajectory; 2] = [
         &|o| hydro::simulate(&interp, o).map_err(|e| e.0).expect("runs"),
@@ -137,33 +89,11 @@ fn an_initial_equation_on_an_eliminated_variable_sets_the_state() {
     }
 }
 
-const DAE: &str = r#"
-model DaeAtRest "x' = 1 - z with z + z^3 = x (z algebraic); at rest z = 1, x = 2"
-  Real x(start = 0.5), z(start = 0.3);
-equation
-  der(x) = 1 - z;
-  z + z ^ 3 = x;
-initial equation
-  der(x) = 0;
-end DaeAtRest;
-"#;
-hydro_model!(
-    DaeAtRest,
-    r#"
-model DaeAtRest "x' = 1 - z with z + z^3 = x (z algebraic); at rest z = 1, x = 2"
-  Real x(start = 0.5), z(start = 0.3);
-equation
-  der(x) = 1 - z;
-  z + z ^ 3 = x;
-initial equation
-  der(x) = 0;
-end DaeAtRest;
-"#
-);
+hydro_model!(DaeAtRest from "tests/data/initialization.hyd");
 
 #[test]
 fn initial_equations_are_solved_with_the_algebraic_unknowns() {
-    let interp = interpreted(DAE, "DaeAtRest");
+    let interp = interpreted("DaeAtRest");
     let native = DaeAtRest::default();
     assert_eq!(interp.n_algebraic(), 1, "z stays an algebraic unknown");
     let sims: [&dyn Fn(&SimulationOptions) -> hydro::Trajectory; 2] = [
@@ -181,31 +111,27 @@ fn initial_equations_are_solved_with_the_algebraic_unknowns() {
     }
 }
 
+hydro_model!(SteadyNode from "tests/data/initialization.hyd");
+
 /// A flow source feeding a volume drained through an orifice to the tank,
 /// started in hydraulic equilibrium: the orifice passes the source's flow.
-const STEADY_NODE: &str = r#"
-model SteadyNode "Q into a volume, out through an orifice; at rest the orifice passes Q"
-  Hydro.Blocks.Constant flowRate(k = 2e-4);
-  Hydro.Sources.FlowSource feed;
-  Hydro.Volumes.Volume vol(V = 1e-3, p(fixed = false, start = 1e6));
-  Hydro.Valves.Orifice drain(A = 1e-5);
-  Hydro.Sources.Tank tank;
-equation
-  connect(flowRate.y, feed.q_in);
-  connect(feed.port, vol.port);
-  connect(vol.port, drain.port_a);
-  connect(drain.port_b, tank.port);
-initial equation
-  der(vol.p) = 0;
-end SteadyNode;
-"#;
-
 #[test]
 fn a_hydraulic_node_starts_in_equilibrium() {
-    let m = interpreted(STEADY_NODE, "SteadyNode");
-    let traj = hydro::simulate(&m, &options(0.1))
-        .map_err(|e| e.0)
-        .expect("runs");
+    let interp = interpreted("SteadyNode");
+    let native = SteadyNode::default();
+    for traj in [
+        hydro::simulate(&interp, &options(0.1))
+            .map_err(|e| e.0)
+            .expect("runs"),
+        hydro::simulate(&native, &options(0.1))
+            .map_err(|e| e.0)
+            .expect("runs"),
+    ] {
+        check_equilibrium(&traj);
+    }
+}
+
+fn check_equilibrium(traj: &hydro::Trajectory) {
     // Independent: Q = Cd A sqrt(2/rho) p / (p^2 + dp_tr^2)^(1/4) by
     // bisection (the left side is increasing in p).
     let (q, cd, a, rho, dp_tr): (f64, f64, f64, f64, f64) = (2e-4, 0.7, 1e-5, 870.0, 1e4);
@@ -220,10 +146,10 @@ fn a_hydraulic_node_starts_in_equilibrium() {
         }
     }
     let p_eq = 0.5 * (lo + hi);
-    for &p in &column(&traj, "vol.p") {
+    for &p in &column(traj, "vol.p") {
         assert!((p - p_eq).abs() < 1e-6 * p_eq, "p = {p} vs {p_eq}");
     }
-    assert!((column(&traj, "drain.q")[0] - q).abs() < 1e-12);
+    assert!((column(traj, "drain.q")[0] - q).abs() < 1e-12);
 }
 
 /// The symbolic Jacobian of the initial residuals against central finite
@@ -231,13 +157,14 @@ fn a_hydraulic_node_starts_in_equilibrium() {
 #[test]
 fn initial_jacobians_match_finite_differences() {
     let models: Vec<Box<dyn Model>> = vec![
-        Box::new(interpreted(LAG, "Lag")),
+        Box::new(interpreted("Lag")),
         Box::new(Lag::default()),
-        Box::new(interpreted(ON_OUTPUT, "OnOutput")),
+        Box::new(interpreted("OnOutput")),
         Box::new(OnOutput::default()),
-        Box::new(interpreted(DAE, "DaeAtRest")),
+        Box::new(interpreted("DaeAtRest")),
         Box::new(DaeAtRest::default()),
-        Box::new(interpreted(STEADY_NODE, "SteadyNode")),
+        Box::new(interpreted("SteadyNode")),
+        Box::new(SteadyNode::default()),
     ];
     for m in &models {
         let (n, nz, k) = (m.n_states(), m.n_algebraic(), m.initial_unknowns().len());
