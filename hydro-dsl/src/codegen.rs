@@ -65,6 +65,10 @@ fn f1(b: Builtin, a: TokenStream) -> TokenStream {
 /// 500) are not split at all.
 pub const PART_SIZE: usize = 2000;
 
+/// Most parameters recomputed in one generated function (or the part size
+/// given to [`rust_model_in_parts`], if smaller).
+const RECOMPUTE_PART: usize = 256;
+
 /// An entry point of the generated model, for the helper functions its body
 /// is split into: its name, and its output parameters (`dx: &mut [f64]`)
 /// and their names as arguments (`dx`).
@@ -471,6 +475,32 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             quote!(p[#i] = match self.pinned[#i] { Some(v) => v, None => #e };)
         })
         .collect();
+    // Thousands of parameters in one function, each a branch, made rustc's
+    // build of a large model superlinear (Chain64: recompute was the largest
+    // function, 210 KB of Rust); in parts of a bounded number of parameters
+    // its cost is linear.
+    let mut recompute_names: Vec<String> = Vec::new();
+    let mut recompute_parts = TokenStream::new();
+    let per_part = RECOMPUTE_PART.min(part_size.max(1));
+    let recompute: Vec<TokenStream> = if recompute.len() <= per_part {
+        recompute
+    } else {
+        recompute
+            .chunks(per_part)
+            .enumerate()
+            .map(|(k, stmts)| {
+                let f = format_ident!("recompute_part{}", k);
+                recompute_names.push(f.to_string());
+                recompute_parts.extend(quote! {
+                    #[inline(never)]
+                    fn #f(&self, p: &mut [f64; #np]) {
+                        #(#stmts)*
+                    }
+                });
+                quote!(self.#f(&mut p);)
+            })
+            .collect()
+    };
     let thresholds: Vec<TokenStream> = tape
         .relations
         .iter()
@@ -643,6 +673,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
     .iter()
     .map(|s| s.to_string())
     .chain(fn_names)
+    .chain(recompute_names)
     .collect();
     let consts: Vec<TokenStream> = tape
         .params
@@ -715,6 +746,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             }
 
             #helpers
+            #recompute_parts
 
             fn recompute(&mut self) {
                 let mut p = [0.0f64; #np];

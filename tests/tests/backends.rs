@@ -97,6 +97,23 @@ fn code_split_into_parts_agrees_with_the_interpreter() {
     assert!(native.jacobian_sparse(0.0, &x, &z, &modes, &mut va));
     assert!(interp.jacobian_sparse(0.0, &x, &z, &modes, &mut vb));
     assert_eq!(va, vb);
+    // Parameters recomputed in parts: a change is followed by the derived ones.
+    let mut native = native;
+    let mut interp = interp;
+    for (name, value) in [("F_A", 61e3), ("divider.d_s", 9e-3)] {
+        native.set(name, value).expect("a parameter of Fig16");
+        let i = interp.parameter_index(name).expect("a parameter of Fig16");
+        interp.set_parameter(i, value);
+    }
+    assert_eq!(native.n_parameters(), interp.n_parameters());
+    for i in 0..native.n_parameters() {
+        assert_eq!(
+            native.parameter(i),
+            interp.parameter(i),
+            "{}",
+            interp.parameter_name(i)
+        );
+    }
     let m = native.n_zero_crossings();
     let (mut za, mut zb) = (vec![0.0; m], vec![0.0; m]);
     native.zero_crossings(0.0, &x, &z, &modes, &mut za);
