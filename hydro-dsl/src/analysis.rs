@@ -329,7 +329,9 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
     })
 }
 
-fn augment(
+/// An augmenting path from row `e` of incidence `inc` (Kuhn): on success
+/// `e` is matched and every column matched before stays matched.
+pub(crate) fn augment(
     e: usize,
     inc: &[Vec<usize>],
     eq_of: &mut [Option<usize>],

@@ -13,7 +13,7 @@
 
 use std::collections::HashMap;
 
-use crate::analysis::{Sorted, Step, Unknown};
+use crate::analysis::{augment, Sorted, Step, Unknown};
 use crate::ast::{BinOp, UnOp};
 use crate::diagnostic::Diagnostic;
 use crate::flat::{Builtin, Expr, FlatModel, VarId, Variability};
@@ -860,34 +860,22 @@ fn initial_unknowns(
         a.sort_by_key(|&c| (preference(c), c));
         a.dedup();
     }
-    fn augment(
-        row: usize,
-        adj: &[Vec<usize>],
-        allowed: &dyn Fn(usize) -> bool,
-        seen: &mut [bool],
-        owner: &mut [Option<usize>],
-    ) -> bool {
-        for &c in &adj[row] {
-            if !allowed(c) || seen[c] {
-                continue;
-            }
-            seen[c] = true;
-            if owner[c].is_none_or(|r| augment(r, adj, allowed, seen, owner)) {
-                owner[c] = Some(row);
-                return true;
-            }
-        }
-        false
-    }
+    // Rows of g to z first (augmenting paths restricted to z), then the
+    // initial equations over every column: a matched column stays matched.
+    let adj_z: Vec<Vec<usize>> = adj
+        .iter()
+        .map(|a| a.iter().copied().filter(|&c| c >= nx).collect())
+        .collect();
     let mut owner: Vec<Option<usize>> = vec![None; nx + nz];
+    let mut col_of: Vec<Option<usize>> = vec![None; adj.len()];
     for row in 0..nz {
         let mut seen = vec![false; nx + nz];
-        augment(row, &adj, &|c| c >= nx, &mut seen, &mut owner);
+        augment(row, &adj_z, &mut owner, &mut col_of, &mut seen);
     }
     let mut diags = Vec::new();
     for (k, &(e_idx, _)) in init_eqs.iter().enumerate() {
         let mut seen = vec![false; nx + nz];
-        if !augment(nz + k, &adj, &|_| true, &mut seen, &mut owner) {
+        if !augment(nz + k, &adj, &mut owner, &mut col_of, &mut seen) {
             let eq = &m.initial_equations[e_idx];
             let mut involved: Vec<&str> = init_jac
                 .iter()
