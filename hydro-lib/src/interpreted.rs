@@ -101,6 +101,24 @@ impl InterpretedModel {
             .collect();
     }
 
+    /// Run `prog` at `(t, x, z, modes)` and scatter the registers of
+    /// `entries` (row, column, register) into the column-major `out` with
+    /// `rows` rows.
+    fn dense(
+        &self,
+        prog: &[u32],
+        entries: &[(usize, usize, ir::Reg)],
+        rows: usize,
+        (t, x, z, modes): (f64, &[f64], &[f64], &[bool]),
+        out: &mut [f64],
+    ) {
+        let mut regs = self.regs.borrow_mut();
+        self.tape.run(prog, t, x, z, &self.p, modes, &mut regs);
+        for &(row, col, r) in entries {
+            out[row + col * rows] = regs[r as usize];
+        }
+    }
+
     /// The unit of parameter `i`, if declared.
     pub fn parameter_unit(&self, i: usize) -> Option<&str> {
         self.tape.params.get(i).and_then(|p| p.unit.as_deref())
@@ -199,12 +217,8 @@ impl Model for InterpretedModel {
         jac: &mut [f64],
     ) -> bool {
         let k = self.tape.init_res.len();
-        let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_init_jac, t, x, z, &self.p, modes, &mut regs);
-        for &(row, col, r) in &self.tape.init_jac {
-            jac[row + col * k] = regs[r as usize];
-        }
+        let (prog, entries) = (&self.tape.prog_init_jac, &self.tape.init_jac);
+        self.dense(prog, entries, k, (t, x, z, modes), jac);
         true
     }
     fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
@@ -227,12 +241,13 @@ impl Model for InterpretedModel {
         jac: &mut [f64],
     ) -> bool {
         let n = self.tape.n_states + self.tape.n_alg;
-        let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_jac, t, x, z, &self.p, modes, &mut regs);
-        for &(row, col, r) in &self.tape.jac {
-            jac[row + col * n] = regs[r as usize];
-        }
+        self.dense(
+            &self.tape.prog_jac,
+            &self.tape.jac,
+            n,
+            (t, x, z, modes),
+            jac,
+        );
         true
     }
     fn jacobian_pattern(&self) -> &[(usize, usize)] {
