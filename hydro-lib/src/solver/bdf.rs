@@ -77,15 +77,20 @@ const SHRINK_THRESHOLD: f64 = 1.0;
 /// CVODE's MSBJ: re-evaluate the Jacobian at least every this many steps
 const MSBJ: usize = 50;
 
+/// A matrix of the difference table's rescaling.
+type Mat = [[f64; MAX_ORDER + 1]; MAX_ORDER + 1];
+
 /// `R(order, factor)` of Shampine & Reichelt, `(order+1) × (order+1)`.
-fn compute_r(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1] {
+#[inline(always)]
+fn compute_r(order: usize, factor: f64) -> Mat {
     let mut m = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
     for v in m[0].iter_mut().take(order + 1) {
         *v = 1.0;
     }
     for (i, row) in m.iter_mut().enumerate().take(order + 1).skip(1) {
+        let inv_i = 1.0 / i as f64;
         for (j, v) in row.iter_mut().enumerate().take(order + 1).skip(1) {
-            *v = (i as f64 - 1.0 - factor * j as f64) / i as f64;
+            *v = (i as f64 - 1.0 - factor * j as f64) * inv_i;
         }
     }
     // cumulative product down the columns
@@ -95,6 +100,23 @@ fn compute_r(order: usize, factor: f64) -> [[f64; MAX_ORDER + 1]; MAX_ORDER + 1]
         }
     }
     m
+}
+
+/// `R(K, factor)·U` for `U = R(K, 1)`, the rescaling matrix of order `K`.
+#[inline(always)]
+fn r_times_u<const K: usize>(factor: f64, u: &Mat) -> Mat {
+    let r = compute_r(K, factor);
+    let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    for i in 0..=K {
+        for j in 0..=K {
+            let mut s = 0.0;
+            for l in 0..=K {
+                s += r[i][l] * u[l][j];
+            }
+            ru[i][j] = s;
+        }
+    }
+    ru
 }
 
 /// Why a step attempt was abandoned (for the error message).
@@ -123,6 +145,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     stald: bool,
     max_growth: f64,
     gamma: [f64; MAX_ORDER + 2],
+    /// `U = R(k, 1)` of each order (constant)
+    u_tables: [Mat; MAX_ORDER + 1],
     alpha: [f64; MAX_ORDER + 2],
     err_const: [f64; MAX_ORDER + 2],
     /// current time (end of the last accepted step)
@@ -145,7 +169,9 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     lu_c: f64,
     lu_age: usize,
     rate: f64,
-    w: Vec<f64>,
+    /// reciprocals of the error weights `rtol·|y| + atol` at the start of
+    /// the step (norms multiply by them instead of dividing)
+    winv: Vec<f64>,
     y_pred: Vec<f64>,
     psi: Vec<f64>,
     dcor: Vec<f64>,
@@ -154,7 +180,6 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     fbase: Vec<f64>,
     ytmp: Vec<f64>,
     rhs: DVector<f64>,
-    err: Vec<f64>,
     newton: NewtonSettings,
     /// statistics
     pub stats: Stats,
@@ -258,6 +283,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             stald: opts.stability_limit_detection,
             max_growth: opts.max_step_growth.clamp(1.0, MAX_FACTOR),
             gamma,
+            u_tables: std::array::from_fn(|k| compute_r(k, 1.0)),
             alpha,
             err_const,
             t: 0.0,
@@ -276,7 +302,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             lu_c: f64::NAN,
             lu_age: 0,
             rate: 1.0,
-            w: vec![1.0; nn],
+            winv: vec![1.0; nn],
             y_pred: vec![0.0; nn],
             psi: vec![0.0; nn],
             dcor: vec![0.0; nn],
@@ -285,7 +311,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             fbase: vec![0.0; nn],
             ytmp: vec![0.0; nn],
             rhs: DVector::zeros(nn),
-            err: vec![0.0; nn],
             newton: NewtonSettings {
                 tol: if opts.newton_tol > 0.0 {
                     opts.newton_tol
@@ -388,7 +413,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             let srur = f64::EPSILON.sqrt();
             for j in 0..nn {
                 let yj = ybuf[j];
-                let inc = srur * yj.abs().max(self.w[j] * 1e-3).max(1e-10 * srur);
+                let inc = srur * yj.abs().max(1e-3 / self.winv[j]).max(1e-10 * srur);
                 ybuf[j] = yj + inc;
                 let inc = ybuf[j] - yj;
                 self.eval_into(t, &ybuf, &mut fp, &mut bad);
@@ -523,29 +548,29 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         if factor == 1.0 {
             return;
         }
-        let k = self.order;
+        let k = self.order.min(MAX_ORDER);
         let nn = self.nn;
-        let r = compute_r(k, factor);
-        let u = compute_r(k, 1.0);
-        // RU = R·U
-        let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
-        for i in 0..=k {
-            for j in 0..=k {
-                let mut s = 0.0;
-                for l in 0..=k {
-                    s += r[i][l] * u[l][j];
-                }
-                ru[i][j] = s;
-            }
-        }
+        let u = &self.u_tables[k];
+        // RU = R·U, with the loop bounds constant per order (unrolled: the
+        // generic triple loop was a third of the rescaling's cost)
+        let ru = match k {
+            1 => r_times_u::<1>(factor, u),
+            2 => r_times_u::<2>(factor, u),
+            3 => r_times_u::<3>(factor, u),
+            4 => r_times_u::<4>(factor, u),
+            _ => r_times_u::<5>(factor, u),
+        };
         // D_new[i] = Σ_j RU[j][i] D[j]
-        for i in 0..=k {
-            let row = &mut self.dtmp[i * nn..(i + 1) * nn];
+        for (i, row) in self
+            .dtmp
+            .chunks_exact_mut(nn.max(1))
+            .take(k + 1)
+            .enumerate()
+        {
             row.fill(0.0);
-            for (j, ruj) in ru.iter().enumerate().take(k + 1) {
+            for (ruj, dj) in ru.iter().zip(self.d.chunks_exact(nn.max(1))).take(k + 1) {
                 let c = ruj[i];
                 if c != 0.0 {
-                    let dj = &self.d[j * nn..(j + 1) * nn];
                     for (a, b) in row.iter_mut().zip(dj) {
                         *a += c * b;
                     }
@@ -642,31 +667,37 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             let h = self.h;
             let t_new = if hit_stop { t_stop } else { self.t + h };
 
-            // --- predictor
-            self.y_pred.fill(0.0);
-            for j in 0..=k {
-                let dj = &self.d[j * nn..(j + 1) * nn];
-                for (a, b) in self.y_pred.iter_mut().zip(dj) {
-                    *a += b;
-                }
-            }
-            self.psi.fill(0.0);
-            for j in 1..=k {
-                let gj = self.gamma[j];
-                let dj = &self.d[j * nn..(j + 1) * nn];
-                for (a, b) in self.psi.iter_mut().zip(dj) {
-                    *a += gj * b;
-                }
-            }
+            // --- predictor y_pred = Σ_{j≤k} D[j], ψ = Σ_{1≤j≤k} γ_j D[j] / α_k,
+            // and the weights from the solution at the start of the step, in
+            // one pass over the unknowns
             let inv_alpha = 1.0 / self.alpha[k];
-            for v in self.psi.iter_mut() {
-                *v *= inv_alpha;
+            let mut g = [0.0; MAX_ORDER + 1];
+            for j in 1..=k {
+                g[j] = self.gamma[j] * inv_alpha;
+            }
+            {
+                let (d0, rest) = self.d.split_at(nn);
+                for ((((yp, ps), wi), (rt, at)), d) in self
+                    .y_pred
+                    .iter_mut()
+                    .zip(self.psi.iter_mut())
+                    .zip(self.winv.iter_mut())
+                    .zip(self.rtol.iter().zip(&self.atol))
+                    .zip(d0)
+                {
+                    *yp = *d;
+                    *ps = 0.0;
+                    *wi = 1.0 / (rt * d.abs() + at);
+                }
+                for (j, dj) in rest.chunks_exact(nn.max(1)).take(k).enumerate() {
+                    let gj = g[j + 1];
+                    for ((yp, ps), v) in self.y_pred.iter_mut().zip(self.psi.iter_mut()).zip(dj) {
+                        *yp += v;
+                        *ps += gj * v;
+                    }
+                }
             }
             let c = h / self.alpha[k];
-            // weights from the solution at the start of the step
-            for i in 0..nn {
-                self.w[i] = self.rtol[i] * self.d[i].abs() + self.atol[i];
-            }
 
             // --- iteration matrix
             let need_lu = !self.lu_c.is_finite()
@@ -714,7 +745,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 &self.lu,
                 &mut self.ynew,
                 &mut self.dcor,
-                &self.w,
+                &self.winv,
                 n_scaled,
                 scaling,
                 &mut self.rate,
@@ -727,19 +758,23 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                         let (f, g) = fbuf.split_at_mut(n);
                         model.eval(t_new, x, z, modes, f, g);
                     }
-                    for i in 0..n {
-                        b[i] = c * fbuf[i] - psi[i] - d[i];
+                    let (bx, bz) = b.split_at_mut(n);
+                    let mut finite = true;
+                    for (((bi, fi), pi), di) in
+                        bx.iter_mut().zip(&fbuf[..n]).zip(&psi[..n]).zip(&d[..n])
+                    {
+                        *bi = c * fi - pi - di;
+                        finite &= bi.is_finite();
                     }
-                    for i in n..nn {
-                        b[i] = -fbuf[i];
+                    for (bi, gi) in bz.iter_mut().zip(&fbuf[n..]) {
+                        *bi = -gi;
+                        finite &= bi.is_finite();
                     }
-                    match b.iter().position(|v| !v.is_finite()) {
-                        Some(kk) => {
-                            *bad = kk;
-                            false
-                        }
-                        None => true,
+                    if finite {
+                        return true;
                     }
+                    *bad = b.iter().position(|v| !v.is_finite()).unwrap_or(0);
+                    false
                 },
             );
             self.stats.f_evals += f_evals;
@@ -777,15 +812,20 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             // --- error test
             let ec = self.err_const[k];
             let mut wmax = -1.0;
-            for i in 0..nn {
-                self.err[i] = ec * self.dcor[i];
-                let q = (self.err[i] / self.w[i]).abs();
-                if q > wmax {
-                    wmax = q;
+            let mut sum = 0.0;
+            for (i, (dc, wi)) in self.dcor.iter().zip(&self.winv).enumerate() {
+                let q = ec * dc * wi;
+                sum += q * q;
+                if q.abs() > wmax {
+                    wmax = q.abs();
                     self.worst = i;
                 }
             }
-            let err_norm = wrms(&self.err, &self.w);
+            let err_norm = if nn == 0 {
+                0.0
+            } else {
+                (sum / nn as f64).sqrt()
+            };
             if (err_norm.is_nan() || err_norm > 1.0) && !self.accept_all {
                 self.stats.rejected_error_test += 1;
                 failures += 1;
@@ -815,11 +855,13 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             }
 
             // --- accept: update the differences
-            let k2 = (k + 2) * nn;
-            let k1 = (k + 1) * nn;
-            for i in 0..nn {
-                self.d[k2 + i] = self.dcor[i] - self.d[k1 + i];
-                self.d[k1 + i] = self.dcor[i];
+            {
+                let (lo, hi) = self.d.split_at_mut((k + 2) * nn);
+                let d1 = &mut lo[(k + 1) * nn..];
+                for ((d2, d1), dc) in hi[..nn].iter_mut().zip(d1.iter_mut()).zip(&self.dcor) {
+                    *d2 = dc - *d1;
+                    *d1 = *dc;
+                }
             }
             for j in (0..=k).rev() {
                 let (lo, hi) = self.d.split_at_mut((j + 1) * nn);
@@ -882,14 +924,20 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
     fn factor(&mut self, c: f64) -> Result<(), usize> {
         let nn = self.nn;
         let n = self.n;
-        for j in 0..nn {
-            for i in 0..nn {
-                let v = self.jac[(i, j)];
-                self.iter[(i, j)] = if i < n {
-                    (if i == j { 1.0 } else { 0.0 }) - c * v
-                } else {
-                    v
-                };
+        // rows of x: I - c·J; rows of z: ∂g/∂y
+        for (j, (mc, jc)) in self
+            .iter
+            .as_mut_slice()
+            .chunks_exact_mut(nn.max(1))
+            .zip(self.jac.as_slice().chunks_exact(nn.max(1)))
+            .enumerate()
+        {
+            for (m, v) in mc[..n].iter_mut().zip(&jc[..n]) {
+                *m = -c * v;
+            }
+            mc[n..].copy_from_slice(&jc[n..]);
+            if j < n {
+                mc[j] += 1.0;
             }
         }
         self.stats.lu_factorizations += 1;
@@ -943,7 +991,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             let r = &self.d[row * nn..(row + 1) * nn];
             let mut s = 0.0;
             for i in 0..nn {
-                let q = r[i] / self.w[i];
+                let q = r[i] * self.winv[i];
                 s += q * q;
             }
             *e = (s / nn.max(1) as f64).sqrt().ln();
@@ -1014,13 +1062,13 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             return;
         }
         for i in 0..nn {
-            self.w[i] = self.rtol[i] * self.d[i].abs() + self.atol[i];
+            self.winv[i] = 1.0 / (self.rtol[i] * self.d[i].abs() + self.atol[i]);
         }
         let norm_of = |this: &Self, row: usize, ec: f64| -> f64 {
             let r = &this.d[row * nn..(row + 1) * nn];
             let mut s = 0.0;
             for i in 0..nn {
-                let q = ec * r[i] / this.w[i];
+                let q = ec * r[i] * this.winv[i];
                 s += q * q;
             }
             if nn == 0 {

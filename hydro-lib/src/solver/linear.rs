@@ -140,7 +140,9 @@ fn solve_fixed<const N: usize>(lu: &[f64], inv: &[f64], piv: &[usize], b: &mut [
         return;
     };
     for (k, &p) in piv.iter().enumerate() {
-        b.swap(k, p);
+        if p != k {
+            b.swap(k, p);
+        }
     }
     for j in 0..N {
         let bj = b[j];

@@ -52,14 +52,15 @@ impl Default for NewtonSettings {
 /// Convergence is declared when `‖δ‖·min(1, rate) ≤ tol`, where `rate` is
 /// the estimated contraction rate carried across steps in `rate` (reset to 1
 /// by the caller after a new factorization). `worst` gets the component with
-/// the largest weighted correction of the last iteration.
+/// the largest weighted correction of the last iteration. `winv` holds the
+/// reciprocals of the error weights (the norm multiplies instead of dividing).
 #[allow(clippy::too_many_arguments)]
 pub fn corrector<L: LinearSolver>(
     settings: &NewtonSettings,
     ls: &L,
     y: &mut [f64],
     d: &mut [f64],
-    w: &[f64],
+    winv: &[f64],
     n_scaled: usize,
     scaling: f64,
     rate: &mut f64,
@@ -86,12 +87,12 @@ pub fn corrector<L: LinearSolver>(
         let mut imax = 0;
         for (i, (((v, wi), yi), di)) in bs
             .iter()
-            .zip(w)
+            .zip(winv)
             .zip(y.iter_mut())
             .zip(d.iter_mut())
             .enumerate()
         {
-            let q = v / wi;
+            let q = v * wi;
             sum += q * q;
             let a = q.abs();
             if a > wmax {
