@@ -170,7 +170,9 @@ impl Default for LiftingSystem {
 #[inline]
 fn reg_root(x: f64, d: f64) -> (f64, f64) {
     let s = x * x + d * d;
-    let q = s.powf(-0.25);
+    // s^(-1/4) by two square roots: the same value to an ulp, and several
+    // times cheaper than `powf` (which was a fifth of a simulation's cost)
+    let q = 1.0 / s.sqrt().sqrt();
     (x * q, (0.5 * x * x + d * d) * q / s)
 }
 
