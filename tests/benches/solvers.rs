@@ -6,10 +6,13 @@
 //! Run: `cargo bench -p hydro-tests --bench solvers [--features diffsol]`
 //!
 //! Environment: `REPS` (runs per case, best wall time kept; default 5 for
-//! the test set, 3 for Fig16, the same for both solvers), `RTOL` (only this
-//! tolerance, e.g. `1e-6`), `VARIANT` (only this variant of Fig16: a hydro one or `diffsol`),
-//! `REF_RTOL` (tolerance of Fig16's reference run). The measured runs go
-//! through `measured`, so that `valgrind --tool=callgrind
+//! the test set, 3 for Fig16, the same for both solvers), `RTOL` (only these
+//! tolerances, e.g. `1e-6` or `1e-6,2e-6`), `VARIANT` (only this variant of
+//! Fig16: a hydro one or `diffsol`), `REF_RTOL` (tolerance of Fig16's
+//! reference run). Without `VARIANT`, a ladder of hydro runs (four
+//! tolerances per decade) gives the comparison with diffsol at equal
+//! achieved error, the measure the wall-time aim is about. The measured
+//! runs go through `measured`, so that `valgrind --tool=callgrind
 //! --toggle-collect='*measured*'` counts the instructions of those alone.
 
 // `simulate`'s error carries the partial trajectory by design
@@ -38,12 +41,12 @@ pub fn reps(default: usize) -> usize {
 
 /// The tolerances to run (`RTOL` selects one).
 fn rtols() -> Vec<f64> {
-    match std::env::var("RTOL")
-        .ok()
-        .and_then(|v| v.parse::<f64>().ok())
-    {
-        Some(r) => RTOLS.iter().copied().filter(|&x| x == r).collect(),
-        None => RTOLS.to_vec(),
+    match std::env::var("RTOL") {
+        Ok(list) => list
+            .split(',')
+            .filter_map(|v| v.trim().parse::<f64>().ok())
+            .collect(),
+        Err(_) => RTOLS.to_vec(),
     }
 }
 
@@ -253,6 +256,9 @@ fn run_fig16() {
         ("hydro-bdf", hydro::Method::Bdf, 0.02, false),
         ("hydro-nt0.2", hydro::Method::Ndf, 0.2, false),
     ];
+    // diffsol's (rtol, achieved error, wall ms), for the equal-error comparison
+    #[cfg_attr(not(feature = "diffsol"), allow(unused_mut))]
+    let mut peers: Vec<(f64, f64, f64)> = Vec::new();
     for rtol in rtols() {
         for (name, method, newton_tol, stald) in variants {
             if let Ok(v) = std::env::var("VARIANT") {
@@ -264,37 +270,106 @@ fn run_fig16() {
             opts.solver.method = method;
             opts.solver.newton_tol = newton_tol;
             opts.solver.stability_limit_detection = stald;
-            let mut best = f64::INFINITY;
-            let mut last = None;
-            for _ in 0..reps(3) {
-                let start = Instant::now();
-                let r = measured(|| simulate(&model, &opts));
-                best = best.min(start.elapsed().as_secs_f64() * 1e3);
-                last = Some(r);
-            }
-            match last {
-                Some(Ok(tr)) => {
-                    let err = range_error(&tr, &reference);
-                    let s = &tr.stats;
-                    println!(
-                        "{:<10} {name:<12} {rtol:>6.0e} err {err:>9.2e} {:>8} {:>7} {:>7} {:>6} {:>6} {best:>9.3}  orders {:?} events {}",
-                        "fig16",
-                        s.steps,
-                        s.rejected_error_test + s.rejected_convergence,
-                        s.f_evals + s.f_evals_jacobian,
-                        s.jac_evals,
-                        s.lu_factorizations,
-                        s.order_steps,
-                        s.events
-                    );
-                }
-                Some(Err((e, _))) => println!("fig16      {name:<12} {rtol:>6.0e} FAILED: {e}"),
-                None => {}
-            }
+            fig16_hydro(&model, name, rtol, &opts, &reference);
         }
         #[cfg(feature = "diffsol")]
         if std::env::var("VARIANT").map_or(true, |v| v == "diffsol") {
-            peer::run_fig16(&model, rtol, &ranges, &reference, range_error);
+            if let Some((err, ms)) = peer::run_fig16(&model, rtol, &ranges, &reference, range_error)
+            {
+                peers.push((rtol, err, ms));
+            }
+        }
+    }
+    // (a run restricted to one variant, e.g. for callgrind, skips it)
+    if !peers.is_empty() && std::env::var("VARIANT").is_err() {
+        equal_error(&model, &ranges, &reference, &peers);
+    }
+}
+
+/// One Fig16 variant of hydro at `rtol`: prints its row, returns the
+/// achieved error and the best wall time in ms.
+fn fig16_hydro(
+    model: &LiftingSystem,
+    name: &str,
+    rtol: f64,
+    opts: &SimulationOptions,
+    reference: &hydro::Trajectory,
+) -> Option<(f64, f64)> {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..reps(3) {
+        let start = Instant::now();
+        let r = measured(|| simulate(model, opts));
+        best = best.min(start.elapsed().as_secs_f64() * 1e3);
+        last = Some(r);
+    }
+    match last {
+        Some(Ok(tr)) => {
+            let err = range_error(&tr, reference);
+            let s = &tr.stats;
+            println!(
+                "{:<10} {name:<12} {rtol:>6.0e} err {err:>9.2e} {:>8} {:>7} {:>7} {:>6} {:>6} {best:>9.3}  orders {:?} events {}",
+                "fig16",
+                s.steps,
+                s.rejected_error_test + s.rejected_convergence,
+                s.f_evals + s.f_evals_jacobian,
+                s.jac_evals,
+                s.lu_factorizations,
+                s.order_steps,
+                s.events
+            );
+            Some((err, best))
+        }
+        Some(Err((e, _))) => {
+            println!("fig16      {name:<12} {rtol:>6.0e} FAILED: {e}");
+            None
+        }
+        None => None,
+    }
+}
+
+/// The comparison at equal achieved error that the wall-time aim is about:
+/// hydro (the defaults) runs on a ladder of tolerances, four per decade, and
+/// its wall time at each peer run's achieved error is interpolated (log-log,
+/// between the two ladder runs whose errors bracket it).
+fn equal_error(
+    model: &LiftingSystem,
+    ranges: &[f64],
+    reference: &hydro::Trajectory,
+    peers: &[(f64, f64, f64)],
+) {
+    let lo = peers.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let hi = peers.iter().map(|p| p.0).fold(0.0, f64::max);
+    // from 3× looser than the loosest to 3× tighter than the tightest
+    let mut ladder = Vec::new();
+    let mut e = (3.0 * hi).log10();
+    while e >= (lo / 3.0).log10() - 1e-9 {
+        ladder.push(10f64.powf(e));
+        e -= 0.25;
+    }
+    println!("fig16 hydro on a ladder of tolerances, for the comparison at equal error:");
+    let mut points = Vec::new();
+    for &rtol in &ladder {
+        if let Some(p) = fig16_hydro(model, "hydro", rtol, &fig16_opts(rtol, ranges), reference) {
+            points.push(p);
+        }
+    }
+    for &(rtol, err, ms) in peers {
+        let at = points.windows(2).find_map(|w| {
+            let ((e0, t0), (e1, t1)) = (w[0], w[1]);
+            (e0 >= err && err >= e1 && e0 > e1).then(|| {
+                let s = (err.ln() - e0.ln()) / (e1.ln() - e0.ln());
+                (t0.ln() + s * (t1.ln() - t0.ln())).exp()
+            })
+        });
+        match at {
+            Some(t) => println!(
+                "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): hydro {t:.3} ms, diffsol {ms:.3} ms, ratio {:.2}",
+                t / ms
+            ),
+            None => println!(
+                "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): outside hydro's ladder"
+            ),
         }
     }
 }

@@ -182,7 +182,7 @@ pub fn run_fig16<M: Model>(
     ranges: &[f64],
     reference: &hydro::Trajectory,
     range_error: fn(&hydro::Trajectory, &hydro::Trajectory) -> f64,
-) {
+) -> Option<(f64, f64)> {
     let t_end = 5.0;
     let atol: Vec<f64> = ranges.iter().map(|r| rtol * r).collect();
     // best of as many runs as hydro gets
@@ -205,8 +205,12 @@ pub fn run_fig16<M: Model>(
                 f,
                 stats.number_of_linear_solver_setups,
             );
+            Some((err, ms))
         }
-        Err(e) => println!("fig16      diffsol      {rtol:>6.0e} FAILED: {e}"),
+        Err(e) => {
+            println!("fig16      diffsol      {rtol:>6.0e} FAILED: {e}");
+            None
+        }
     }
 }
 
