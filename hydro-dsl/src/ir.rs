@@ -1320,7 +1320,11 @@ impl Tape {
     }
 }
 
-/// `x^y` with the integer exponents of models computed exactly.
+/// `x^y` with the integer exponents of models computed exactly, and the
+/// quarter powers of orifice laws (`(dp² + δ²)^0.25` and its derivative's
+/// `^-0.75`) by square roots, within an ulp or two of `powf` and several
+/// times cheaper. With a constant exponent the branch folds away in
+/// generated code.
 #[inline]
 pub fn pow(x: f64, y: f64) -> f64 {
     if y == 2.0 {
@@ -1329,9 +1333,61 @@ pub fn pow(x: f64, y: f64) -> f64 {
         x
     } else if y == 0.5 {
         x.sqrt()
+    } else if y == -0.5 {
+        1.0 / x.sqrt()
+    } else if y == 0.25 {
+        x.sqrt().sqrt()
+    } else if y == -0.25 {
+        1.0 / x.sqrt().sqrt()
+    } else if y == 0.75 {
+        let s = x.sqrt();
+        s * s.sqrt()
+    } else if y == -0.75 {
+        let s = x.sqrt();
+        1.0 / (s * s.sqrt())
+    } else if y == 1.5 {
+        x * x.sqrt()
     } else if y.fract() == 0.0 && y.abs() < 64.0 {
         x.powi(y as i32)
     } else {
         x.powf(y)
+    }
+}
+
+#[cfg(test)]
+mod pow_tests {
+    use super::pow;
+
+    /// Relative difference in units of the last place.
+    fn ulps(a: f64, b: f64) -> f64 {
+        ((a - b) / b).abs() / f64::EPSILON
+    }
+
+    #[test]
+    fn special_exponents_agree_with_powf() {
+        let ys = [
+            2.0, 1.0, 0.5, -0.5, 0.25, -0.25, 0.75, -0.75, 1.5, 3.0, -2.0, 0.3,
+        ];
+        // (no underflow or overflow of x^3 or x^-2 in this range)
+        let mut x = 1e-100;
+        while x < 1e100 {
+            for &y in &ys {
+                let (ours, reference) = (pow(x, y), x.powf(y));
+                assert!(
+                    ulps(ours, reference) <= 3.0,
+                    "{x}^{y}: {ours} against powf {reference}"
+                );
+            }
+            x *= 1.7;
+        }
+        // the edges: zero, infinity, negative bases
+        for &y in &ys {
+            assert_eq!(pow(f64::INFINITY, y), f64::INFINITY.powf(y), "inf^{y}");
+            assert_eq!(pow(0.0, y), 0.0f64.powf(y), "0^{y}");
+        }
+        for y in [0.5, -0.5, 0.25, -0.25, 0.75, -0.75, 1.5, 0.3] {
+            assert!(pow(-2.0, y).is_nan(), "(-2)^{y}");
+        }
+        assert_eq!(pow(-2.0, 3.0), -8.0);
     }
 }
