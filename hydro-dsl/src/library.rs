@@ -72,6 +72,23 @@ impl Library {
             .unwrap_or_else(|| PathBuf::from("models"))
     }
 
+    /// The built-in library plus the user's `file` (named `name` in
+    /// messages), unless the file is part of the built-in library already.
+    /// What the command line and `hydro_model!` load for one model file.
+    pub fn for_file(file: &Path, name: &str) -> Library {
+        let builtin = Library::builtin_dir();
+        let mut lib = Library::new();
+        lib.load(&builtin);
+        let inside = match (file.canonicalize(), builtin.canonicalize()) {
+            (Ok(f), Ok(b)) => f.starts_with(b),
+            _ => false,
+        };
+        if !inside {
+            lib.load_file_named(file, name);
+        }
+        lib
+    }
+
     /// A library holding the built-in library and, in order, the given
     /// directories and files (later entries may not redefine earlier classes).
     pub fn with_path(entries: &[PathBuf]) -> Library {

@@ -127,17 +127,7 @@ impl InterpretedModel {
 
 /// The built-in library plus `file`, unless the file is part of it.
 pub fn library_for(file: &Path) -> Library {
-    let builtin = Library::builtin_dir();
-    let mut lib = Library::new();
-    lib.load(&builtin);
-    let inside = match (file.canonicalize(), builtin.canonicalize()) {
-        (Ok(f), Ok(b)) => f.starts_with(b),
-        _ => false,
-    };
-    if !inside {
-        lib.load_file(file);
-    }
-    lib
+    Library::for_file(file, &file.display().to_string())
 }
 
 /// The directory of the built-in library.

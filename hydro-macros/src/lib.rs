@@ -88,10 +88,8 @@ pub fn hydro_model(input: TokenStream) -> TokenStream {
 }
 
 fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
-    let mut lib = Library::new();
     let builtin = Library::builtin_dir();
-    lib.load(&builtin);
-    let (span, tracked) = match &input.source {
+    let (lib, span, tracked) = match &input.source {
         Source::File(path) => {
             let base = std::env::var("CARGO_MANIFEST_DIR")
                 .map(PathBuf::from)
@@ -106,24 +104,15 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
                     path.span(),
                 ));
             }
-            let inside = match (file.canonicalize(), builtin.canonicalize()) {
-                (Ok(f), Ok(b)) => f.starts_with(b),
-                _ => false,
-            };
-            if !inside {
-                let text = std::fs::read_to_string(&file).map_err(|e| {
-                    (
-                        format!("cannot read `{}`: {e}", file.display()),
-                        path.span(),
-                    )
-                })?;
-                lib.load_text(&path.value(), &text);
-            }
-            (path.span(), Some(file))
+            // (a file that cannot be read becomes a diagnostic of the library)
+            let lib = Library::for_file(&file, &path.value());
+            (lib, path.span(), Some(file))
         }
         Source::Inline(text) => {
+            let mut lib = Library::new();
+            lib.load(&builtin);
             lib.load_text("<inline .hyd>", &text.value());
-            (text.span(), None)
+            (lib, text.span(), None)
         }
     };
     let report = |lib: &Library, d: &[diagnostic::Diagnostic]| {
