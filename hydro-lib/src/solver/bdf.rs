@@ -102,10 +102,24 @@ fn compute_r(order: usize, factor: f64) -> Mat {
     m
 }
 
-/// `R(K, factor)·U` for `U = R(K, 1)`, the rescaling matrix of order `K`.
+/// Rescale the difference table `d` (rows of `nn`) of order `K` for a step
+/// size changed by `factor`: `D_new[i] = Σ_j (R·U)[j][i] D[j]` with
+/// `R = R(K, factor)` and `U = R(K, 1)`, using `tmp` (`(K+1)·nn`). The loop
+/// bounds over the orders are constants, so those loops unroll (the generic
+/// iterator loops were most of the cost of a step size change).
 #[inline(always)]
-fn r_times_u<const K: usize>(factor: f64, u: &Mat) -> Mat {
-    let r = compute_r(K, factor);
+fn rescale<const K: usize>(d: &mut [f64], tmp: &mut [f64], nn: usize, factor: f64, u: &Mat) {
+    // R(K, factor): R[0][j] = 1, R[i][j] = Π_{m≤i} (m - 1 - factor·j) / m
+    let mut r = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
+    for j in 0..=K {
+        r[0][j] = 1.0;
+    }
+    for i in 1..=K {
+        let inv_i = 1.0 / i as f64;
+        for j in 1..=K {
+            r[i][j] = r[i - 1][j] * ((i as f64 - 1.0 - factor * j as f64) * inv_i);
+        }
+    }
     let mut ru = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
     for i in 0..=K {
         for j in 0..=K {
@@ -116,7 +130,21 @@ fn r_times_u<const K: usize>(factor: f64, u: &Mat) -> Mat {
             ru[i][j] = s;
         }
     }
-    ru
+    let (d, tmp) = (&mut d[..(K + 1) * nn], &mut tmp[..(K + 1) * nn]);
+    for i in 0..=K {
+        let row = &mut tmp[i * nn..(i + 1) * nn];
+        let c0 = ru[0][i];
+        for (a, b) in row.iter_mut().zip(&d[..nn]) {
+            *a = c0 * b;
+        }
+        for j in 1..=K {
+            let c = ru[j][i];
+            for (a, b) in row.iter_mut().zip(&d[j * nn..(j + 1) * nn]) {
+                *a += c * b;
+            }
+        }
+    }
+    d.copy_from_slice(tmp);
 }
 
 /// Why a step attempt was abandoned (for the error message).
@@ -550,34 +578,15 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         let k = self.order.min(MAX_ORDER);
         let nn = self.nn;
-        let u = &self.u_tables[k];
-        // RU = R·U, with the loop bounds constant per order (unrolled: the
-        // generic triple loop was a third of the rescaling's cost)
-        let ru = match k {
-            1 => r_times_u::<1>(factor, u),
-            2 => r_times_u::<2>(factor, u),
-            3 => r_times_u::<3>(factor, u),
-            4 => r_times_u::<4>(factor, u),
-            _ => r_times_u::<5>(factor, u),
-        };
-        // D_new[i] = Σ_j RU[j][i] D[j]
-        for (i, row) in self
-            .dtmp
-            .chunks_exact_mut(nn.max(1))
-            .take(k + 1)
-            .enumerate()
-        {
-            row.fill(0.0);
-            for (ruj, dj) in ru.iter().zip(self.d.chunks_exact(nn.max(1))).take(k + 1) {
-                let c = ruj[i];
-                if c != 0.0 {
-                    for (a, b) in row.iter_mut().zip(dj) {
-                        *a += c * b;
-                    }
-                }
-            }
+        let (u, d, tmp) = (&self.u_tables[k], &mut self.d[..], &mut self.dtmp[..]);
+        match k {
+            0 => {}
+            1 => rescale::<1>(d, tmp, nn, factor, u),
+            2 => rescale::<2>(d, tmp, nn, factor, u),
+            3 => rescale::<3>(d, tmp, nn, factor, u),
+            4 => rescale::<4>(d, tmp, nn, factor, u),
+            _ => rescale::<5>(d, tmp, nn, factor, u),
         }
-        self.d[..(k + 1) * nn].copy_from_slice(&self.dtmp[..(k + 1) * nn]);
     }
 
     /// Set the step size for the next step (rescaling the history).
