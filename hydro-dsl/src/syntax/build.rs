@@ -4,7 +4,7 @@
 //! matches on rule names; a shape it does not expect is an internal error that
 //! is reported as a diagnostic rather than a panic.
 
-use pest::iterators::Pair;
+use super::tree::{Children, Pair};
 
 use super::Rule;
 use crate::ast::*;
@@ -19,7 +19,7 @@ pub(super) struct Builder {
     pub diagnostics: Vec<Diagnostic>,
 }
 
-fn prefix_op(p: &Pair<'_, Rule>) -> Option<UnOp> {
+fn prefix_op(p: &Pair<'_>) -> Option<UnOp> {
     if p.as_rule() != Rule::prefix_op {
         return None;
     }
@@ -30,7 +30,7 @@ fn prefix_op(p: &Pair<'_, Rule>) -> Option<UnOp> {
     })
 }
 
-fn infix_op(p: &Pair<'_, Rule>) -> Option<BinOp> {
+fn infix_op(p: &Pair<'_>) -> Option<BinOp> {
     if p.as_rule() != Rule::infix_op {
         return None;
     }
@@ -52,12 +52,11 @@ fn infix_op(p: &Pair<'_, Rule>) -> Option<BinOp> {
 }
 
 /// The span of a pair, without the whitespace pest lets a rule end with.
-fn span_of(file: FileId, pair: &Pair<'_, Rule>) -> Span {
-    let s = pair.as_span();
-    let trimmed = s
+fn span_of(file: FileId, pair: &Pair<'_>) -> Span {
+    let trimmed = pair
         .as_str()
         .trim_end_matches([' ', '\t', '\r', '\n', '\u{c}']);
-    Span::new(file, s.start(), s.start() + trimmed.len())
+    Span::new(file, pair.start(), pair.start() + trimmed.len())
 }
 
 /// Token rules that carry no information once the tree is built.
@@ -81,7 +80,7 @@ fn is_punct(rule: Rule) -> bool {
 }
 
 /// The meaningful children of a pair.
-fn kids(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
+fn kids(pair: Pair<'_>) -> impl Iterator<Item = Pair<'_>> {
     pair.into_inner().filter(|p| !is_punct(p.as_rule()))
 }
 
@@ -93,11 +92,11 @@ impl Builder {
         }
     }
 
-    fn span(&self, pair: &Pair<'_, Rule>) -> Span {
+    fn span(&self, pair: &Pair<'_>) -> Span {
         span_of(self.file, pair)
     }
 
-    fn internal(&self, pair: &Pair<'_, Rule>) -> Diagnostic {
+    fn internal(&self, pair: &Pair<'_>) -> Diagnostic {
         Diagnostic::error(
             format!(
                 "internal error: unexpected syntax node {:?}",
@@ -120,7 +119,7 @@ impl Builder {
 
     // -------------------------------------------------------------- files, classes
 
-    pub fn stored_definition(&mut self, pair: Pair<'_, Rule>) -> R<StoredDefinition> {
+    pub fn stored_definition(&mut self, pair: Pair<'_>) -> R<StoredDefinition> {
         let span = self.span(&pair);
         let mut within = None;
         let mut classes = Vec::new();
@@ -158,7 +157,7 @@ impl Builder {
         })
     }
 
-    fn class_definition(&mut self, pair: Pair<'_, Rule>) -> R<ClassDef> {
+    fn class_definition(&mut self, pair: Pair<'_>) -> R<ClassDef> {
         let span = self.span(&pair);
         let mut encapsulated = false;
         let mut partial = false;
@@ -198,7 +197,7 @@ impl Builder {
         Err(self.missing(span, "class body"))
     }
 
-    fn class_kind(&self, pair: Pair<'_, Rule>) -> R<ClassKind> {
+    fn class_kind(&self, pair: Pair<'_>) -> R<ClassKind> {
         let span = self.span(&pair);
         let Some(p) = kids(pair).next() else {
             return Err(self.missing(span, "class kind"));
@@ -216,7 +215,7 @@ impl Builder {
         })
     }
 
-    fn long_class(&mut self, pair: Pair<'_, Rule>) -> R<(Ident, ClassBody)> {
+    fn long_class(&mut self, pair: Pair<'_>) -> R<(Ident, ClassBody)> {
         let span = self.span(&pair);
         let mut name = None;
         let mut end_name = None;
@@ -264,7 +263,7 @@ impl Builder {
         ))
     }
 
-    fn short_class(&mut self, pair: Pair<'_, Rule>) -> R<(Ident, ClassBody)> {
+    fn short_class(&mut self, pair: Pair<'_>) -> R<(Ident, ClassBody)> {
         let span = self.span(&pair);
         let mut name = None;
         let mut causality = None;
@@ -304,7 +303,7 @@ impl Builder {
 
     fn composition(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         sections: &mut Vec<Section>,
         annotations: &mut Vec<ClassMod>,
     ) -> R<()> {
@@ -386,11 +385,7 @@ impl Builder {
         Ok(())
     }
 
-    fn element_list(
-        &mut self,
-        pair: Pair<'_, Rule>,
-        annotations: &mut Vec<ClassMod>,
-    ) -> R<Vec<Element>> {
+    fn element_list(&mut self, pair: Pair<'_>, annotations: &mut Vec<ClassMod>) -> R<Vec<Element>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             match p.as_rule() {
@@ -404,7 +399,7 @@ impl Builder {
 
     // -------------------------------------------------------------- elements
 
-    fn element(&mut self, pair: Pair<'_, Rule>) -> R<Element> {
+    fn element(&mut self, pair: Pair<'_>) -> R<Element> {
         let span = self.span(&pair);
         let Some(p) = kids(pair).next() else {
             return Err(self.missing(span, "element"));
@@ -432,7 +427,7 @@ impl Builder {
         }
     }
 
-    fn import(&mut self, pair: Pair<'_, Rule>) -> R<Import> {
+    fn import(&mut self, pair: Pair<'_>) -> R<Import> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -494,7 +489,7 @@ impl Builder {
         })
     }
 
-    fn extends(&mut self, pair: Pair<'_, Rule>) -> R<Extends> {
+    fn extends(&mut self, pair: Pair<'_>) -> R<Extends> {
         let span = self.span(&pair);
         let mut base = None;
         let mut modification = None;
@@ -519,7 +514,7 @@ impl Builder {
         })
     }
 
-    fn causality(&self, p: &Pair<'_, Rule>) -> R<Causality> {
+    fn causality(&self, p: &Pair<'_>) -> R<Causality> {
         match p.as_rule() {
             Rule::input_kw => Ok(Causality::Input),
             Rule::output_kw => Ok(Causality::Output),
@@ -527,7 +522,7 @@ impl Builder {
         }
     }
 
-    fn component_clause(&mut self, pair: Pair<'_, Rule>) -> R<ComponentClause> {
+    fn component_clause(&mut self, pair: Pair<'_>) -> R<ComponentClause> {
         let span = self.span(&pair);
         let mut clause = ComponentClause {
             final_: false,
@@ -571,7 +566,7 @@ impl Builder {
         Ok(clause)
     }
 
-    fn component_decl(&mut self, pair: Pair<'_, Rule>) -> R<ComponentDecl> {
+    fn component_decl(&mut self, pair: Pair<'_>) -> R<ComponentDecl> {
         let span = self.span(&pair);
         let mut name = None;
         let mut dims = Vec::new();
@@ -607,7 +602,7 @@ impl Builder {
         })
     }
 
-    fn modification(&mut self, pair: Pair<'_, Rule>) -> R<Modification> {
+    fn modification(&mut self, pair: Pair<'_>) -> R<Modification> {
         let span = self.span(&pair);
         let mut class_mod = None;
         let mut binding = None;
@@ -625,7 +620,7 @@ impl Builder {
         })
     }
 
-    fn class_mod(&mut self, pair: Pair<'_, Rule>) -> R<ClassMod> {
+    fn class_mod(&mut self, pair: Pair<'_>) -> R<ClassMod> {
         let span = self.span(&pair);
         let mut args = Vec::new();
         for p in kids(pair) {
@@ -657,7 +652,7 @@ impl Builder {
         Ok(ClassMod { args, span })
     }
 
-    fn annotation(&mut self, pair: Pair<'_, Rule>) -> R<ClassMod> {
+    fn annotation(&mut self, pair: Pair<'_>) -> R<ClassMod> {
         let span = self.span(&pair);
         for p in kids(pair) {
             if p.as_rule() == Rule::class_modification {
@@ -667,7 +662,7 @@ impl Builder {
         Err(self.missing(span, "annotation body"))
     }
 
-    fn comment(&mut self, pair: Pair<'_, Rule>) -> R<Comment> {
+    fn comment(&mut self, pair: Pair<'_>) -> R<Comment> {
         let mut c = Comment::default();
         for p in kids(pair) {
             match p.as_rule() {
@@ -679,11 +674,11 @@ impl Builder {
         Ok(c)
     }
 
-    fn description(&mut self, pair: Pair<'_, Rule>) -> R<Vec<StringLit>> {
+    fn description(&mut self, pair: Pair<'_>) -> R<Vec<StringLit>> {
         Ok(kids(pair).map(|p| self.string(&p)).collect())
     }
 
-    fn string(&self, p: &Pair<'_, Rule>) -> StringLit {
+    fn string(&self, p: &Pair<'_>) -> StringLit {
         let s = p.as_str();
         StringLit {
             value: s
@@ -696,7 +691,7 @@ impl Builder {
 
     // -------------------------------------------------------------- equations
 
-    fn equation(&mut self, pair: Pair<'_, Rule>) -> R<Equation> {
+    fn equation(&mut self, pair: Pair<'_>) -> R<Equation> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -756,11 +751,11 @@ impl Builder {
     #[allow(clippy::type_complexity)]
     fn if_parts<T>(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         span: Span,
         branch_rule: Rule,
         block_rule: Rule,
-        block: fn(&mut Self, Pair<'_, Rule>) -> R<Vec<T>>,
+        block: fn(&mut Self, Pair<'_>) -> R<Vec<T>>,
     ) -> R<(Vec<(Expr, Vec<T>)>, Option<Vec<T>>)> {
         let mut branches = Vec::new();
         let mut else_ = None;
@@ -784,9 +779,9 @@ impl Builder {
     /// The indices and the body of a for-equation or for-statement.
     fn for_parts<T>(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         block_rule: Rule,
-        block: fn(&mut Self, Pair<'_, Rule>) -> R<Vec<T>>,
+        block: fn(&mut Self, Pair<'_>) -> R<Vec<T>>,
     ) -> R<(Vec<ForIndex>, Vec<T>)> {
         let mut indices = Vec::new();
         let mut body = Vec::new();
@@ -801,11 +796,11 @@ impl Builder {
         Ok((indices, body))
     }
 
-    fn eq_block(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Equation>> {
+    fn eq_block(&mut self, pair: Pair<'_>) -> R<Vec<Equation>> {
         kids(pair).map(|p| self.equation(p)).collect()
     }
 
-    fn for_indices(&mut self, pair: Pair<'_, Rule>) -> R<Vec<ForIndex>> {
+    fn for_indices(&mut self, pair: Pair<'_>) -> R<Vec<ForIndex>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             let mut name = None;
@@ -825,7 +820,7 @@ impl Builder {
         Ok(out)
     }
 
-    fn call_parts(&mut self, pair: Pair<'_, Rule>) -> R<(Name, Vec<Arg>)> {
+    fn call_parts(&mut self, pair: Pair<'_>) -> R<(Name, Vec<Arg>)> {
         let span = self.span(&pair);
         let mut func = None;
         let mut args = Vec::new();
@@ -853,7 +848,7 @@ impl Builder {
         Ok((func, args))
     }
 
-    fn call_args(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Arg>> {
+    fn call_args(&mut self, pair: Pair<'_>) -> R<Vec<Arg>> {
         let mut args = Vec::new();
         for p in kids(pair) {
             let span = self.span(&p);
@@ -888,7 +883,7 @@ impl Builder {
 
     // -------------------------------------------------------------- statements
 
-    fn statement(&mut self, pair: Pair<'_, Rule>) -> R<Statement> {
+    fn statement(&mut self, pair: Pair<'_>) -> R<Statement> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -949,13 +944,13 @@ impl Builder {
         })
     }
 
-    fn st_block(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Statement>> {
+    fn st_block(&mut self, pair: Pair<'_>) -> R<Vec<Statement>> {
         kids(pair).map(|p| self.statement(p)).collect()
     }
 
     // -------------------------------------------------------------- expressions
 
-    pub fn expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    pub fn expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
         let mut it = kids(pair);
         let Some(p) = it.next() else {
@@ -998,7 +993,7 @@ impl Builder {
         }
     }
 
-    fn simple_expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    fn simple_expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
         let mut parts = Vec::new();
         for p in kids(pair) {
@@ -1036,7 +1031,7 @@ impl Builder {
 
     /// `prefix* primary (infix prefix* primary)*` to a tree, by precedence
     /// climbing over Modelica's operator table ([`BinOp::precedence`]).
-    fn op_expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    fn op_expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
         let mut items = pair.into_inner().peekable();
         let e = self.climb(&mut items, 0, span)?;
@@ -1048,7 +1043,7 @@ impl Builder {
 
     fn climb<'i>(
         &mut self,
-        items: &mut std::iter::Peekable<pest::iterators::Pairs<'i, Rule>>,
+        items: &mut std::iter::Peekable<Children<'i>>,
         min: u8,
         span: Span,
     ) -> R<Expr> {
@@ -1116,7 +1111,7 @@ impl Builder {
         Ok(lhs)
     }
 
-    fn primary(&mut self, p: Pair<'_, Rule>) -> R<Expr> {
+    fn primary(&mut self, p: Pair<'_>) -> R<Expr> {
         let span = self.span(&p);
         let kind = match p.as_rule() {
             Rule::NUMBER => self.number(&p)?,
@@ -1170,7 +1165,7 @@ impl Builder {
         Ok(Expr { kind, span })
     }
 
-    fn number(&self, p: &Pair<'_, Rule>) -> R<ExprKind> {
+    fn number(&self, p: &Pair<'_>) -> R<ExprKind> {
         let text = p.as_str();
         let is_real = text.contains(['.', 'e', 'E']);
         if !is_real {
@@ -1191,7 +1186,7 @@ impl Builder {
         }
     }
 
-    fn component_ref(&mut self, pair: Pair<'_, Rule>) -> R<ComponentRef> {
+    fn component_ref(&mut self, pair: Pair<'_>) -> R<ComponentRef> {
         let span = self.span(&pair);
         let mut global = false;
         let mut parts = Vec::new();
@@ -1239,7 +1234,7 @@ impl Builder {
         })
     }
 
-    fn subscripts(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Subscript>> {
+    fn subscripts(&mut self, pair: Pair<'_>) -> R<Vec<Subscript>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             let span = self.span(&p);
@@ -1254,14 +1249,14 @@ impl Builder {
         Ok(out)
     }
 
-    fn ident(&self, p: &Pair<'_, Rule>) -> Ident {
+    fn ident(&self, p: &Pair<'_>) -> Ident {
         Ident {
             name: p.as_str().to_string(),
             span: self.span(p),
         }
     }
 
-    fn name(&self, pair: Pair<'_, Rule>) -> R<Name> {
+    fn name(&self, pair: Pair<'_>) -> R<Name> {
         let span = self.span(&pair);
         let parts: Vec<Ident> = pair
             .into_inner()
@@ -1275,7 +1270,7 @@ impl Builder {
         })
     }
 
-    fn type_name(&self, pair: Pair<'_, Rule>) -> R<Name> {
+    fn type_name(&self, pair: Pair<'_>) -> R<Name> {
         let span = self.span(&pair);
         let mut global = false;
         for p in pair.into_inner() {

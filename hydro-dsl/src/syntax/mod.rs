@@ -8,6 +8,7 @@
 
 mod build;
 mod tokens;
+mod tree;
 
 use pest::Parser;
 
@@ -110,7 +111,7 @@ fn parse_text<T>(
     file: FileId,
     text: &str,
     rule: Rule,
-    build: impl Fn(&mut build::Builder, pest::iterators::Pair<'_, Rule>) -> Result<T, Diagnostic>,
+    build: impl Fn(&mut build::Builder, tree::Pair<'_>) -> Result<T, Diagnostic>,
 ) -> Result<T, Vec<Diagnostic>> {
     let (tokens, problems) = tokens::lex(text);
     let mut diags: Vec<Diagnostic> = Vec::new();
@@ -148,8 +149,9 @@ fn parse_text<T>(
     let mut suppress_until: Option<usize> = None;
     while let Ok(current) = std::str::from_utf8(&work) {
         match HydParser::parse(rule, current) {
-            Ok(mut pairs) => {
-                let Some(top) = pairs.next() else { break };
+            Ok(pairs) => {
+                let tree = tree::Tree::new(current, pairs);
+                let Some(top) = tree.top() else { break };
                 let mut b = build::Builder::new(file);
                 let result = build(&mut b, top);
                 diags.append(&mut b.diagnostics);
