@@ -957,13 +957,7 @@ impl Builder {
             return Err(self.missing(span, "expression"));
         };
         match p.as_rule() {
-            Rule::op_expression => {
-                let mut parts = vec![self.op_expression(p)?];
-                for q in it {
-                    parts.push(self.op_expression(q)?);
-                }
-                self.range_or_single(span, parts)
-            }
+            Rule::op_expression => self.range_or_single(span, std::iter::once(p).chain(it)),
             Rule::if_expression => {
                 let mut conds = Vec::new();
                 for q in kids(p) {
@@ -995,38 +989,44 @@ impl Builder {
 
     fn simple_expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
-        let mut parts = Vec::new();
-        for p in kids(pair) {
-            parts.push(self.op_expression(p)?);
-        }
-        self.range_or_single(span, parts)
+        self.range_or_single(span, kids(pair))
     }
 
-    /// One operator expression, or a range `a:b` / `a:b:c` of two or three.
-    fn range_or_single(&mut self, span: Span, mut parts: Vec<Expr>) -> R<Expr> {
-        match parts.len() {
-            1 => parts.pop().ok_or_else(|| self.missing(span, "expression")),
-            2 | 3 => {
-                let stop = parts.pop().map(Box::new);
-                let step = if parts.len() == 2 {
-                    parts.pop().map(Box::new)
-                } else {
-                    None
-                };
-                let (Some(start), Some(stop)) = (parts.pop(), stop) else {
-                    return Err(self.missing(span, "range bound"));
-                };
-                Ok(Expr {
-                    kind: ExprKind::Range {
-                        start: Box::new(start),
-                        step,
-                        stop,
-                    },
-                    span,
-                })
-            }
-            _ => Err(self.missing(span, "expression")),
+    /// One operator expression, or a range `a:b` / `a:b:c` of two or three
+    /// (built without collecting the parts: this runs for every expression).
+    fn range_or_single<'t>(
+        &mut self,
+        span: Span,
+        mut parts: impl Iterator<Item = Pair<'t>>,
+    ) -> R<Expr> {
+        let Some(first) = parts.next() else {
+            return Err(self.missing(span, "expression"));
+        };
+        let start = self.op_expression(first)?;
+        let Some(second) = parts.next() else {
+            return Ok(start);
+        };
+        let second = self.op_expression(second)?;
+        let third = match parts.next() {
+            Some(p) => Some(self.op_expression(p)?),
+            None => None,
+        };
+        if parts.next().is_some() {
+            return Err(self.missing(span, "expression"));
         }
+        // `a:b` is start and stop; `a:b:c` is start, step and stop.
+        let (step, stop) = match third {
+            Some(c) => (Some(Box::new(second)), Box::new(c)),
+            None => (None, Box::new(second)),
+        };
+        Ok(Expr {
+            kind: ExprKind::Range {
+                start: Box::new(start),
+                step,
+                stop,
+            },
+            span,
+        })
     }
 
     /// `prefix* primary (infix prefix* primary)*` to a tree, by precedence

@@ -48,7 +48,10 @@ fn dropped(rule: Rule) -> bool {
 
 impl<'i> Tree<'i> {
     pub fn new(text: &'i str, pairs: pest::iterators::Pairs<'i, Rule>) -> Tree<'i> {
-        let mut nodes: Vec<Node> = Vec::with_capacity(text.len() / 2);
+        // About 0.55 nodes a byte on the generated benchmark file; reserving
+        // a little more avoids one copy of the whole vector (untouched pages
+        // of a large allocation cost nothing).
+        let mut nodes: Vec<Node> = Vec::with_capacity(text.len() / 4 * 3 + 16);
         // Indices of the open nodes; `None` for an open dropped pair.
         let mut open: Vec<Option<usize>> = Vec::with_capacity(64);
         for token in pairs.tokens() {
