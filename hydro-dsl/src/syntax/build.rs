@@ -52,11 +52,15 @@ fn infix_op(p: &Pair<'_>) -> Option<BinOp> {
 }
 
 /// The span of a pair, without the whitespace pest lets a rule end with.
+/// (Byte by byte: the blanks are ASCII, and no byte of a multi-byte
+/// character is one of them.)
 fn span_of(file: FileId, pair: &Pair<'_>) -> Span {
-    let trimmed = pair
-        .as_str()
-        .trim_end_matches([' ', '\t', '\r', '\n', '\u{c}']);
-    Span::new(file, pair.start(), pair.start() + trimmed.len())
+    let s = pair.as_str().as_bytes();
+    let mut n = s.len();
+    while n > 0 && matches!(s[n - 1], b' ' | b'\t' | b'\r' | b'\n' | 0x0c) {
+        n -= 1;
+    }
+    Span::new(file, pair.start(), pair.start() + n)
 }
 
 /// Token rules that carry no information once the tree is built.

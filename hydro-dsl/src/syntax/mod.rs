@@ -113,7 +113,9 @@ fn parse_text<T>(
     rule: Rule,
     build: impl Fn(&mut build::Builder, tree::Pair<'_>) -> Result<T, Diagnostic>,
 ) -> Result<T, Vec<Diagnostic>> {
-    let (tokens, problems) = tokens::lex(text);
+    let problems = tokens::problems(text);
+    // The tokens of the original text, for the messages: only on an error.
+    let mut tokens: Option<Vec<Token>> = None;
     let mut diags: Vec<Diagnostic> = Vec::new();
     let mut work = text.as_bytes().to_vec();
     if text.starts_with('\u{FEFF}') {
@@ -177,7 +179,8 @@ fn parse_text<T>(
                 let cascade = suppress_until.is_some_and(|u| pos <= u)
                     || (pos >= text.len() && !diags.is_empty());
                 if fresh && !cascade && !stray_lines.contains(&line_of(text, pos)) {
-                    diags.push(syntax_error(file, text, &tokens, pos, &positives));
+                    let tokens = tokens.get_or_insert_with(|| tokens::lex(text).0);
+                    diags.push(syntax_error(file, text, tokens, pos, &positives));
                 }
                 if diags.len() >= MAX_ERRORS {
                     break;

@@ -109,6 +109,16 @@ pub fn is_keyword(w: &str) -> bool {
 /// Tokenise `src`. Lexing stops at an unterminated string or comment (the rest
 /// of the file is then not tokens). Stray characters are reported and skipped.
 pub fn lex(src: &str) -> (Vec<Token>, Vec<LexProblem>) {
+    scan(src, true)
+}
+
+/// The problems [`lex`] finds, without collecting the tokens: a file that
+/// parses never needs them, so the parser scans for tokens only on an error.
+pub fn problems(src: &str) -> Vec<LexProblem> {
+    scan(src, false).1
+}
+
+fn scan(src: &str, keep_tokens: bool) -> (Vec<Token>, Vec<LexProblem>) {
     let b = src.as_bytes();
     let mut toks = Vec::new();
     let mut problems = Vec::new();
@@ -254,7 +264,9 @@ pub fn lex(src: &str) -> (Vec<Token>, Vec<LexProblem>) {
         } else if !(kind == TokKind::Word && text == "not") {
             signs = 0;
         }
-        toks.push(tok);
+        if keep_tokens {
+            toks.push(tok);
+        }
     }
     (toks, problems)
 }
