@@ -286,7 +286,8 @@ impl Builder {
                 Rule::type_name => base = Some(self.type_name(p)?),
                 Rule::array_subscripts => dims = self.subscripts(p)?,
                 Rule::class_modification => modification = Some(self.class_mod(p)?),
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -479,7 +480,8 @@ impl Builder {
                         });
                     }
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -545,18 +547,13 @@ impl Builder {
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::final_kw => clause.final_ = true,
-                Rule::type_prefix => {
-                    for q in kids(p) {
-                        match q.as_rule() {
-                            Rule::flow_kw => clause.connection = Some(Connection::Flow),
-                            Rule::stream_kw => clause.connection = Some(Connection::Stream),
-                            Rule::discrete_kw => clause.variability = Some(Variability::Discrete),
-                            Rule::parameter_kw => clause.variability = Some(Variability::Parameter),
-                            Rule::constant_kw => clause.variability = Some(Variability::Constant),
-                            _ => clause.causality = Some(self.causality(&q)?),
-                        }
-                    }
-                }
+                // The type prefixes (the grammar's silent type_prefix).
+                Rule::flow_kw => clause.connection = Some(Connection::Flow),
+                Rule::stream_kw => clause.connection = Some(Connection::Stream),
+                Rule::discrete_kw => clause.variability = Some(Variability::Discrete),
+                Rule::parameter_kw => clause.variability = Some(Variability::Parameter),
+                Rule::constant_kw => clause.variability = Some(Variability::Constant),
+                Rule::input_kw | Rule::output_kw => clause.causality = Some(self.causality(&p)?),
                 Rule::type_name => clause.type_name = self.type_name(p)?,
                 Rule::array_subscripts => clause.dims = self.subscripts(p)?,
                 Rule::component_list => {
@@ -589,7 +586,8 @@ impl Builder {
                         }
                     }
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -666,18 +664,6 @@ impl Builder {
         Err(self.missing(span, "annotation body"))
     }
 
-    fn comment(&mut self, pair: Pair<'_>) -> R<Comment> {
-        let mut c = Comment::default();
-        for p in kids(pair) {
-            match p.as_rule() {
-                Rule::description => c.description = self.description(p)?,
-                Rule::annotation_clause => c.annotation = Some(self.annotation(p)?),
-                _ => return Err(self.internal(&p)),
-            }
-        }
-        Ok(c)
-    }
-
     fn description(&mut self, pair: Pair<'_>) -> R<Vec<StringLit>> {
         Ok(kids(pair).map(|p| self.string(&p)).collect())
     }
@@ -737,7 +723,8 @@ impl Builder {
                     let (indices, body) = self.for_parts(p, Rule::eq_block, Self::eq_block)?;
                     kind = Some(EquationKind::For { indices, body });
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -934,7 +921,8 @@ impl Builder {
                 }
                 Rule::return_kw => kind = Some(StatementKind::Return),
                 Rule::break_kw => kind = Some(StatementKind::Break),
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }

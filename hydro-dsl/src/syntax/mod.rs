@@ -303,8 +303,9 @@ fn expected_word(rule: Rule) -> Option<(u8, &'static str)> {
             (1, "an expression")
         }
         infix_op => (6, "an operator"),
-        element | component_clause | import_clause | extends_clause | class_element
-        | type_prefix => (2, "a declaration"),
+        element | component_clause | import_clause | extends_clause | class_element => {
+            (2, "a declaration")
+        }
         equation | simple_equation | call_equation | connect_clause | if_equation
         | for_equation => (2, "an equation"),
         statement | assign_statement | call_statement | if_statement | for_statement
