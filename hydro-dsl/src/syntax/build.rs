@@ -1056,7 +1056,7 @@ impl Builder {
                     },
                 }
             }
-            None => self.primary(first)?,
+            None => self.primary(first, items)?,
         };
         let mut previous: Option<BinOp> = None;
         while let Some(op) = items.peek().and_then(infix_op) {
@@ -1103,32 +1103,33 @@ impl Builder {
         Ok(lhs)
     }
 
-    fn primary(&mut self, p: Pair<'_>) -> R<Expr> {
+    /// One operand. A name is followed in `items` by its call arguments, if
+    /// any (the grammar's `ref_or_call` is silent).
+    fn primary<'i>(
+        &mut self,
+        p: Pair<'i>,
+        items: &mut std::iter::Peekable<Children<'i>>,
+    ) -> R<Expr> {
         let span = self.span(&p);
         let kind = match p.as_rule() {
             Rule::NUMBER => self.number(&p)?,
             Rule::STRING => ExprKind::String(self.string(&p)),
             Rule::true_kw => ExprKind::Bool(true),
             Rule::false_kw => ExprKind::Bool(false),
-            Rule::ref_or_call => {
-                let mut cref = None;
-                let mut args = None;
-                for q in kids(p) {
-                    match q.as_rule() {
-                        Rule::component_reference => cref = Some(self.component_ref(q)?),
-                        Rule::function_call_args => args = Some(self.call_args(q)?),
-                        _ => return Err(self.internal(&q)),
-                    }
-                }
-                let Some(cref) = cref else {
-                    return Err(self.missing(span, "name"));
-                };
-                match args {
+            Rule::component_reference => {
+                let cref = self.component_ref(p)?;
+                match items.next_if(|q| q.as_rule() == Rule::function_call_args) {
                     None => ExprKind::Ref(cref),
-                    Some(args) => ExprKind::Call {
-                        func: self.function_name(cref)?,
-                        args,
-                    },
+                    Some(q) => {
+                        // The call's span runs from the name to the `)`.
+                        let span = span.to(self.span(&q));
+                        let args = self.call_args(q)?;
+                        let kind = ExprKind::Call {
+                            func: self.function_name(cref)?,
+                            args,
+                        };
+                        return Ok(Expr { kind, span });
+                    }
                 }
             }
             Rule::initial_call => {

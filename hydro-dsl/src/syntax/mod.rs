@@ -298,8 +298,8 @@ fn expected_word(rule: Rule) -> Option<(u8, &'static str)> {
         IDENT | name | type_name | component_reference | argument => (1, "a name"),
         NUMBER => (3, "a number"),
         STRING | description => (5, "a description string"),
-        expression | simple_expression | op_expression | ref_or_call | initial_call
-        | paren_expression | array_constructor | if_expression | true_kw | false_kw | prefix_op => {
+        expression | simple_expression | op_expression | initial_call | paren_expression
+        | array_constructor | if_expression | true_kw | false_kw | prefix_op => {
             (1, "an expression")
         }
         infix_op => (6, "an operator"),
