@@ -4,7 +4,7 @@
 //! matches on rule names; a shape it does not expect is an internal error that
 //! is reported as a diagnostic rather than a panic.
 
-use pest::iterators::Pair;
+use super::tree::{Children, Pair};
 
 use super::Rule;
 use crate::ast::*;
@@ -19,7 +19,7 @@ pub(super) struct Builder {
     pub diagnostics: Vec<Diagnostic>,
 }
 
-fn prefix_op(p: &Pair<'_, Rule>) -> Option<UnOp> {
+fn prefix_op(p: &Pair<'_>) -> Option<UnOp> {
     if p.as_rule() != Rule::prefix_op {
         return None;
     }
@@ -30,7 +30,7 @@ fn prefix_op(p: &Pair<'_, Rule>) -> Option<UnOp> {
     })
 }
 
-fn infix_op(p: &Pair<'_, Rule>) -> Option<BinOp> {
+fn infix_op(p: &Pair<'_>) -> Option<BinOp> {
     if p.as_rule() != Rule::infix_op {
         return None;
     }
@@ -52,12 +52,15 @@ fn infix_op(p: &Pair<'_, Rule>) -> Option<BinOp> {
 }
 
 /// The span of a pair, without the whitespace pest lets a rule end with.
-fn span_of(file: FileId, pair: &Pair<'_, Rule>) -> Span {
-    let s = pair.as_span();
-    let trimmed = s
-        .as_str()
-        .trim_end_matches([' ', '\t', '\r', '\n', '\u{c}']);
-    Span::new(file, s.start(), s.start() + trimmed.len())
+/// (Byte by byte: the blanks are ASCII, and no byte of a multi-byte
+/// character is one of them.)
+fn span_of(file: FileId, pair: &Pair<'_>) -> Span {
+    let s = pair.as_str().as_bytes();
+    let mut n = s.len();
+    while n > 0 && matches!(s[n - 1], b' ' | b'\t' | b'\r' | b'\n' | 0x0c) {
+        n -= 1;
+    }
+    Span::new(file, pair.start(), pair.start() + n)
 }
 
 /// Token rules that carry no information once the tree is built.
@@ -81,7 +84,7 @@ fn is_punct(rule: Rule) -> bool {
 }
 
 /// The meaningful children of a pair.
-fn kids(pair: Pair<'_, Rule>) -> impl Iterator<Item = Pair<'_, Rule>> {
+fn kids(pair: Pair<'_>) -> impl Iterator<Item = Pair<'_>> {
     pair.into_inner().filter(|p| !is_punct(p.as_rule()))
 }
 
@@ -93,11 +96,11 @@ impl Builder {
         }
     }
 
-    fn span(&self, pair: &Pair<'_, Rule>) -> Span {
+    fn span(&self, pair: &Pair<'_>) -> Span {
         span_of(self.file, pair)
     }
 
-    fn internal(&self, pair: &Pair<'_, Rule>) -> Diagnostic {
+    fn internal(&self, pair: &Pair<'_>) -> Diagnostic {
         Diagnostic::error(
             format!(
                 "internal error: unexpected syntax node {:?}",
@@ -120,7 +123,7 @@ impl Builder {
 
     // -------------------------------------------------------------- files, classes
 
-    pub fn stored_definition(&mut self, pair: Pair<'_, Rule>) -> R<StoredDefinition> {
+    pub fn stored_definition(&mut self, pair: Pair<'_>) -> R<StoredDefinition> {
         let span = self.span(&pair);
         let mut within = None;
         let mut classes = Vec::new();
@@ -158,7 +161,7 @@ impl Builder {
         })
     }
 
-    fn class_definition(&mut self, pair: Pair<'_, Rule>) -> R<ClassDef> {
+    fn class_definition(&mut self, pair: Pair<'_>) -> R<ClassDef> {
         let span = self.span(&pair);
         let mut encapsulated = false;
         let mut partial = false;
@@ -198,7 +201,7 @@ impl Builder {
         Err(self.missing(span, "class body"))
     }
 
-    fn class_kind(&self, pair: Pair<'_, Rule>) -> R<ClassKind> {
+    fn class_kind(&self, pair: Pair<'_>) -> R<ClassKind> {
         let span = self.span(&pair);
         let Some(p) = kids(pair).next() else {
             return Err(self.missing(span, "class kind"));
@@ -216,7 +219,7 @@ impl Builder {
         })
     }
 
-    fn long_class(&mut self, pair: Pair<'_, Rule>) -> R<(Ident, ClassBody)> {
+    fn long_class(&mut self, pair: Pair<'_>) -> R<(Ident, ClassBody)> {
         let span = self.span(&pair);
         let mut name = None;
         let mut end_name = None;
@@ -264,7 +267,7 @@ impl Builder {
         ))
     }
 
-    fn short_class(&mut self, pair: Pair<'_, Rule>) -> R<(Ident, ClassBody)> {
+    fn short_class(&mut self, pair: Pair<'_>) -> R<(Ident, ClassBody)> {
         let span = self.span(&pair);
         let mut name = None;
         let mut causality = None;
@@ -283,7 +286,8 @@ impl Builder {
                 Rule::type_name => base = Some(self.type_name(p)?),
                 Rule::array_subscripts => dims = self.subscripts(p)?,
                 Rule::class_modification => modification = Some(self.class_mod(p)?),
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -304,7 +308,7 @@ impl Builder {
 
     fn composition(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         sections: &mut Vec<Section>,
         annotations: &mut Vec<ClassMod>,
     ) -> R<()> {
@@ -386,11 +390,7 @@ impl Builder {
         Ok(())
     }
 
-    fn element_list(
-        &mut self,
-        pair: Pair<'_, Rule>,
-        annotations: &mut Vec<ClassMod>,
-    ) -> R<Vec<Element>> {
+    fn element_list(&mut self, pair: Pair<'_>, annotations: &mut Vec<ClassMod>) -> R<Vec<Element>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             match p.as_rule() {
@@ -404,7 +404,7 @@ impl Builder {
 
     // -------------------------------------------------------------- elements
 
-    fn element(&mut self, pair: Pair<'_, Rule>) -> R<Element> {
+    fn element(&mut self, pair: Pair<'_>) -> R<Element> {
         let span = self.span(&pair);
         let Some(p) = kids(pair).next() else {
             return Err(self.missing(span, "element"));
@@ -432,7 +432,7 @@ impl Builder {
         }
     }
 
-    fn import(&mut self, pair: Pair<'_, Rule>) -> R<Import> {
+    fn import(&mut self, pair: Pair<'_>) -> R<Import> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -480,7 +480,8 @@ impl Builder {
                         });
                     }
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -494,7 +495,7 @@ impl Builder {
         })
     }
 
-    fn extends(&mut self, pair: Pair<'_, Rule>) -> R<Extends> {
+    fn extends(&mut self, pair: Pair<'_>) -> R<Extends> {
         let span = self.span(&pair);
         let mut base = None;
         let mut modification = None;
@@ -519,7 +520,7 @@ impl Builder {
         })
     }
 
-    fn causality(&self, p: &Pair<'_, Rule>) -> R<Causality> {
+    fn causality(&self, p: &Pair<'_>) -> R<Causality> {
         match p.as_rule() {
             Rule::input_kw => Ok(Causality::Input),
             Rule::output_kw => Ok(Causality::Output),
@@ -527,7 +528,7 @@ impl Builder {
         }
     }
 
-    fn component_clause(&mut self, pair: Pair<'_, Rule>) -> R<ComponentClause> {
+    fn component_clause(&mut self, pair: Pair<'_>) -> R<ComponentClause> {
         let span = self.span(&pair);
         let mut clause = ComponentClause {
             final_: false,
@@ -546,18 +547,13 @@ impl Builder {
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::final_kw => clause.final_ = true,
-                Rule::type_prefix => {
-                    for q in kids(p) {
-                        match q.as_rule() {
-                            Rule::flow_kw => clause.connection = Some(Connection::Flow),
-                            Rule::stream_kw => clause.connection = Some(Connection::Stream),
-                            Rule::discrete_kw => clause.variability = Some(Variability::Discrete),
-                            Rule::parameter_kw => clause.variability = Some(Variability::Parameter),
-                            Rule::constant_kw => clause.variability = Some(Variability::Constant),
-                            _ => clause.causality = Some(self.causality(&q)?),
-                        }
-                    }
-                }
+                // The type prefixes (the grammar's silent type_prefix).
+                Rule::flow_kw => clause.connection = Some(Connection::Flow),
+                Rule::stream_kw => clause.connection = Some(Connection::Stream),
+                Rule::discrete_kw => clause.variability = Some(Variability::Discrete),
+                Rule::parameter_kw => clause.variability = Some(Variability::Parameter),
+                Rule::constant_kw => clause.variability = Some(Variability::Constant),
+                Rule::input_kw | Rule::output_kw => clause.causality = Some(self.causality(&p)?),
                 Rule::type_name => clause.type_name = self.type_name(p)?,
                 Rule::array_subscripts => clause.dims = self.subscripts(p)?,
                 Rule::component_list => {
@@ -571,7 +567,7 @@ impl Builder {
         Ok(clause)
     }
 
-    fn component_decl(&mut self, pair: Pair<'_, Rule>) -> R<ComponentDecl> {
+    fn component_decl(&mut self, pair: Pair<'_>) -> R<ComponentDecl> {
         let span = self.span(&pair);
         let mut name = None;
         let mut dims = Vec::new();
@@ -590,7 +586,8 @@ impl Builder {
                         }
                     }
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -607,7 +604,7 @@ impl Builder {
         })
     }
 
-    fn modification(&mut self, pair: Pair<'_, Rule>) -> R<Modification> {
+    fn modification(&mut self, pair: Pair<'_>) -> R<Modification> {
         let span = self.span(&pair);
         let mut class_mod = None;
         let mut binding = None;
@@ -625,7 +622,7 @@ impl Builder {
         })
     }
 
-    fn class_mod(&mut self, pair: Pair<'_, Rule>) -> R<ClassMod> {
+    fn class_mod(&mut self, pair: Pair<'_>) -> R<ClassMod> {
         let span = self.span(&pair);
         let mut args = Vec::new();
         for p in kids(pair) {
@@ -657,7 +654,7 @@ impl Builder {
         Ok(ClassMod { args, span })
     }
 
-    fn annotation(&mut self, pair: Pair<'_, Rule>) -> R<ClassMod> {
+    fn annotation(&mut self, pair: Pair<'_>) -> R<ClassMod> {
         let span = self.span(&pair);
         for p in kids(pair) {
             if p.as_rule() == Rule::class_modification {
@@ -667,23 +664,11 @@ impl Builder {
         Err(self.missing(span, "annotation body"))
     }
 
-    fn comment(&mut self, pair: Pair<'_, Rule>) -> R<Comment> {
-        let mut c = Comment::default();
-        for p in kids(pair) {
-            match p.as_rule() {
-                Rule::description => c.description = self.description(p)?,
-                Rule::annotation_clause => c.annotation = Some(self.annotation(p)?),
-                _ => return Err(self.internal(&p)),
-            }
-        }
-        Ok(c)
-    }
-
-    fn description(&mut self, pair: Pair<'_, Rule>) -> R<Vec<StringLit>> {
+    fn description(&mut self, pair: Pair<'_>) -> R<Vec<StringLit>> {
         Ok(kids(pair).map(|p| self.string(&p)).collect())
     }
 
-    fn string(&self, p: &Pair<'_, Rule>) -> StringLit {
+    fn string(&self, p: &Pair<'_>) -> StringLit {
         let s = p.as_str();
         StringLit {
             value: s
@@ -696,7 +681,7 @@ impl Builder {
 
     // -------------------------------------------------------------- equations
 
-    fn equation(&mut self, pair: Pair<'_, Rule>) -> R<Equation> {
+    fn equation(&mut self, pair: Pair<'_>) -> R<Equation> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -738,7 +723,8 @@ impl Builder {
                     let (indices, body) = self.for_parts(p, Rule::eq_block, Self::eq_block)?;
                     kind = Some(EquationKind::For { indices, body });
                 }
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -756,11 +742,11 @@ impl Builder {
     #[allow(clippy::type_complexity)]
     fn if_parts<T>(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         span: Span,
         branch_rule: Rule,
         block_rule: Rule,
-        block: fn(&mut Self, Pair<'_, Rule>) -> R<Vec<T>>,
+        block: fn(&mut Self, Pair<'_>) -> R<Vec<T>>,
     ) -> R<(Vec<(Expr, Vec<T>)>, Option<Vec<T>>)> {
         let mut branches = Vec::new();
         let mut else_ = None;
@@ -784,9 +770,9 @@ impl Builder {
     /// The indices and the body of a for-equation or for-statement.
     fn for_parts<T>(
         &mut self,
-        pair: Pair<'_, Rule>,
+        pair: Pair<'_>,
         block_rule: Rule,
-        block: fn(&mut Self, Pair<'_, Rule>) -> R<Vec<T>>,
+        block: fn(&mut Self, Pair<'_>) -> R<Vec<T>>,
     ) -> R<(Vec<ForIndex>, Vec<T>)> {
         let mut indices = Vec::new();
         let mut body = Vec::new();
@@ -801,11 +787,11 @@ impl Builder {
         Ok((indices, body))
     }
 
-    fn eq_block(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Equation>> {
+    fn eq_block(&mut self, pair: Pair<'_>) -> R<Vec<Equation>> {
         kids(pair).map(|p| self.equation(p)).collect()
     }
 
-    fn for_indices(&mut self, pair: Pair<'_, Rule>) -> R<Vec<ForIndex>> {
+    fn for_indices(&mut self, pair: Pair<'_>) -> R<Vec<ForIndex>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             let mut name = None;
@@ -825,7 +811,7 @@ impl Builder {
         Ok(out)
     }
 
-    fn call_parts(&mut self, pair: Pair<'_, Rule>) -> R<(Name, Vec<Arg>)> {
+    fn call_parts(&mut self, pair: Pair<'_>) -> R<(Name, Vec<Arg>)> {
         let span = self.span(&pair);
         let mut func = None;
         let mut args = Vec::new();
@@ -853,7 +839,7 @@ impl Builder {
         Ok((func, args))
     }
 
-    fn call_args(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Arg>> {
+    fn call_args(&mut self, pair: Pair<'_>) -> R<Vec<Arg>> {
         let mut args = Vec::new();
         for p in kids(pair) {
             let span = self.span(&p);
@@ -888,7 +874,7 @@ impl Builder {
 
     // -------------------------------------------------------------- statements
 
-    fn statement(&mut self, pair: Pair<'_, Rule>) -> R<Statement> {
+    fn statement(&mut self, pair: Pair<'_>) -> R<Statement> {
         let span = self.span(&pair);
         let mut kind = None;
         let mut comment = Comment::default();
@@ -935,7 +921,8 @@ impl Builder {
                 }
                 Rule::return_kw => kind = Some(StatementKind::Return),
                 Rule::break_kw => kind = Some(StatementKind::Break),
-                Rule::comment => comment = self.comment(p)?,
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -949,26 +936,20 @@ impl Builder {
         })
     }
 
-    fn st_block(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Statement>> {
+    fn st_block(&mut self, pair: Pair<'_>) -> R<Vec<Statement>> {
         kids(pair).map(|p| self.statement(p)).collect()
     }
 
     // -------------------------------------------------------------- expressions
 
-    pub fn expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    pub fn expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
         let mut it = kids(pair);
         let Some(p) = it.next() else {
             return Err(self.missing(span, "expression"));
         };
         match p.as_rule() {
-            Rule::op_expression => {
-                let mut parts = vec![self.op_expression(p)?];
-                for q in it {
-                    parts.push(self.op_expression(q)?);
-                }
-                self.range_or_single(span, parts)
-            }
+            Rule::op_expression => self.range_or_single(span, std::iter::once(p).chain(it)),
             Rule::if_expression => {
                 let mut conds = Vec::new();
                 for q in kids(p) {
@@ -998,45 +979,51 @@ impl Builder {
         }
     }
 
-    fn simple_expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    fn simple_expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
-        let mut parts = Vec::new();
-        for p in kids(pair) {
-            parts.push(self.op_expression(p)?);
-        }
-        self.range_or_single(span, parts)
+        self.range_or_single(span, kids(pair))
     }
 
-    /// One operator expression, or a range `a:b` / `a:b:c` of two or three.
-    fn range_or_single(&mut self, span: Span, mut parts: Vec<Expr>) -> R<Expr> {
-        match parts.len() {
-            1 => parts.pop().ok_or_else(|| self.missing(span, "expression")),
-            2 | 3 => {
-                let stop = parts.pop().map(Box::new);
-                let step = if parts.len() == 2 {
-                    parts.pop().map(Box::new)
-                } else {
-                    None
-                };
-                let (Some(start), Some(stop)) = (parts.pop(), stop) else {
-                    return Err(self.missing(span, "range bound"));
-                };
-                Ok(Expr {
-                    kind: ExprKind::Range {
-                        start: Box::new(start),
-                        step,
-                        stop,
-                    },
-                    span,
-                })
-            }
-            _ => Err(self.missing(span, "expression")),
+    /// One operator expression, or a range `a:b` / `a:b:c` of two or three
+    /// (built without collecting the parts: this runs for every expression).
+    fn range_or_single<'t>(
+        &mut self,
+        span: Span,
+        mut parts: impl Iterator<Item = Pair<'t>>,
+    ) -> R<Expr> {
+        let Some(first) = parts.next() else {
+            return Err(self.missing(span, "expression"));
+        };
+        let start = self.op_expression(first)?;
+        let Some(second) = parts.next() else {
+            return Ok(start);
+        };
+        let second = self.op_expression(second)?;
+        let third = match parts.next() {
+            Some(p) => Some(self.op_expression(p)?),
+            None => None,
+        };
+        if parts.next().is_some() {
+            return Err(self.missing(span, "expression"));
         }
+        // `a:b` is start and stop; `a:b:c` is start, step and stop.
+        let (step, stop) = match third {
+            Some(c) => (Some(Box::new(second)), Box::new(c)),
+            None => (None, Box::new(second)),
+        };
+        Ok(Expr {
+            kind: ExprKind::Range {
+                start: Box::new(start),
+                step,
+                stop,
+            },
+            span,
+        })
     }
 
     /// `prefix* primary (infix prefix* primary)*` to a tree, by precedence
     /// climbing over Modelica's operator table ([`BinOp::precedence`]).
-    fn op_expression(&mut self, pair: Pair<'_, Rule>) -> R<Expr> {
+    fn op_expression(&mut self, pair: Pair<'_>) -> R<Expr> {
         let span = self.span(&pair);
         let mut items = pair.into_inner().peekable();
         let e = self.climb(&mut items, 0, span)?;
@@ -1048,7 +1035,7 @@ impl Builder {
 
     fn climb<'i>(
         &mut self,
-        items: &mut std::iter::Peekable<pest::iterators::Pairs<'i, Rule>>,
+        items: &mut std::iter::Peekable<Children<'i>>,
         min: u8,
         span: Span,
     ) -> R<Expr> {
@@ -1069,7 +1056,7 @@ impl Builder {
                     },
                 }
             }
-            None => self.primary(first)?,
+            None => self.primary(first, items)?,
         };
         let mut previous: Option<BinOp> = None;
         while let Some(op) = items.peek().and_then(infix_op) {
@@ -1116,32 +1103,33 @@ impl Builder {
         Ok(lhs)
     }
 
-    fn primary(&mut self, p: Pair<'_, Rule>) -> R<Expr> {
+    /// One operand. A name is followed in `items` by its call arguments, if
+    /// any (the grammar's `ref_or_call` is silent).
+    fn primary<'i>(
+        &mut self,
+        p: Pair<'i>,
+        items: &mut std::iter::Peekable<Children<'i>>,
+    ) -> R<Expr> {
         let span = self.span(&p);
         let kind = match p.as_rule() {
             Rule::NUMBER => self.number(&p)?,
             Rule::STRING => ExprKind::String(self.string(&p)),
             Rule::true_kw => ExprKind::Bool(true),
             Rule::false_kw => ExprKind::Bool(false),
-            Rule::ref_or_call => {
-                let mut cref = None;
-                let mut args = None;
-                for q in kids(p) {
-                    match q.as_rule() {
-                        Rule::component_reference => cref = Some(self.component_ref(q)?),
-                        Rule::function_call_args => args = Some(self.call_args(q)?),
-                        _ => return Err(self.internal(&q)),
-                    }
-                }
-                let Some(cref) = cref else {
-                    return Err(self.missing(span, "name"));
-                };
-                match args {
+            Rule::component_reference => {
+                let cref = self.component_ref(p)?;
+                match items.next_if(|q| q.as_rule() == Rule::function_call_args) {
                     None => ExprKind::Ref(cref),
-                    Some(args) => ExprKind::Call {
-                        func: self.function_name(cref)?,
-                        args,
-                    },
+                    Some(q) => {
+                        // The call's span runs from the name to the `)`.
+                        let span = span.to(self.span(&q));
+                        let args = self.call_args(q)?;
+                        let kind = ExprKind::Call {
+                            func: self.function_name(cref)?,
+                            args,
+                        };
+                        return Ok(Expr { kind, span });
+                    }
                 }
             }
             Rule::initial_call => {
@@ -1170,7 +1158,7 @@ impl Builder {
         Ok(Expr { kind, span })
     }
 
-    fn number(&self, p: &Pair<'_, Rule>) -> R<ExprKind> {
+    fn number(&self, p: &Pair<'_>) -> R<ExprKind> {
         let text = p.as_str();
         let is_real = text.contains(['.', 'e', 'E']);
         if !is_real {
@@ -1191,7 +1179,7 @@ impl Builder {
         }
     }
 
-    fn component_ref(&mut self, pair: Pair<'_, Rule>) -> R<ComponentRef> {
+    fn component_ref(&mut self, pair: Pair<'_>) -> R<ComponentRef> {
         let span = self.span(&pair);
         let mut global = false;
         let mut parts = Vec::new();
@@ -1239,7 +1227,7 @@ impl Builder {
         })
     }
 
-    fn subscripts(&mut self, pair: Pair<'_, Rule>) -> R<Vec<Subscript>> {
+    fn subscripts(&mut self, pair: Pair<'_>) -> R<Vec<Subscript>> {
         let mut out = Vec::new();
         for p in kids(pair) {
             let span = self.span(&p);
@@ -1254,14 +1242,14 @@ impl Builder {
         Ok(out)
     }
 
-    fn ident(&self, p: &Pair<'_, Rule>) -> Ident {
+    fn ident(&self, p: &Pair<'_>) -> Ident {
         Ident {
             name: p.as_str().to_string(),
             span: self.span(p),
         }
     }
 
-    fn name(&self, pair: Pair<'_, Rule>) -> R<Name> {
+    fn name(&self, pair: Pair<'_>) -> R<Name> {
         let span = self.span(&pair);
         let parts: Vec<Ident> = pair
             .into_inner()
@@ -1275,7 +1263,7 @@ impl Builder {
         })
     }
 
-    fn type_name(&self, pair: Pair<'_, Rule>) -> R<Name> {
+    fn type_name(&self, pair: Pair<'_>) -> R<Name> {
         let span = self.span(&pair);
         let mut global = false;
         for p in pair.into_inner() {

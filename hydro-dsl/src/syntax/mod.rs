@@ -8,6 +8,7 @@
 
 mod build;
 mod tokens;
+mod tree;
 
 use pest::Parser;
 
@@ -110,9 +111,11 @@ fn parse_text<T>(
     file: FileId,
     text: &str,
     rule: Rule,
-    build: impl Fn(&mut build::Builder, pest::iterators::Pair<'_, Rule>) -> Result<T, Diagnostic>,
+    build: impl Fn(&mut build::Builder, tree::Pair<'_>) -> Result<T, Diagnostic>,
 ) -> Result<T, Vec<Diagnostic>> {
-    let (tokens, problems) = tokens::lex(text);
+    let problems = tokens::problems(text);
+    // The tokens of the original text, for the messages: only on an error.
+    let mut tokens: Option<Vec<Token>> = None;
     let mut diags: Vec<Diagnostic> = Vec::new();
     let mut work = text.as_bytes().to_vec();
     if text.starts_with('\u{FEFF}') {
@@ -148,8 +151,9 @@ fn parse_text<T>(
     let mut suppress_until: Option<usize> = None;
     while let Ok(current) = std::str::from_utf8(&work) {
         match HydParser::parse(rule, current) {
-            Ok(mut pairs) => {
-                let Some(top) = pairs.next() else { break };
+            Ok(pairs) => {
+                let tree = tree::Tree::new(current, pairs);
+                let Some(top) = tree.top() else { break };
                 let mut b = build::Builder::new(file);
                 let result = build(&mut b, top);
                 diags.append(&mut b.diagnostics);
@@ -175,7 +179,8 @@ fn parse_text<T>(
                 let cascade = suppress_until.is_some_and(|u| pos <= u)
                     || (pos >= text.len() && !diags.is_empty());
                 if fresh && !cascade && !stray_lines.contains(&line_of(text, pos)) {
-                    diags.push(syntax_error(file, text, &tokens, pos, &positives));
+                    let tokens = tokens.get_or_insert_with(|| tokens::lex(text).0);
+                    diags.push(syntax_error(file, text, tokens, pos, &positives));
                 }
                 if diags.len() >= MAX_ERRORS {
                     break;
@@ -293,13 +298,14 @@ fn expected_word(rule: Rule) -> Option<(u8, &'static str)> {
         IDENT | name | type_name | component_reference | argument => (1, "a name"),
         NUMBER => (3, "a number"),
         STRING | description => (5, "a description string"),
-        expression | simple_expression | op_expression | ref_or_call | initial_call
-        | paren_expression | array_constructor | if_expression | true_kw | false_kw | prefix_op => {
+        expression | simple_expression | op_expression | initial_call | paren_expression
+        | array_constructor | if_expression | true_kw | false_kw | prefix_op => {
             (1, "an expression")
         }
         infix_op => (6, "an operator"),
-        element | component_clause | import_clause | extends_clause | class_element
-        | type_prefix => (2, "a declaration"),
+        element | component_clause | import_clause | extends_clause | class_element => {
+            (2, "a declaration")
+        }
         equation | simple_equation | call_equation | connect_clause | if_equation
         | for_equation => (2, "an equation"),
         statement | assign_statement | call_statement | if_statement | for_statement
