@@ -19,7 +19,7 @@ fn main() {
             ir::lower(&flat, &sorted)
         })
         .unwrap_or_else(|d| panic!("{}", diagnostic::render_all(&d, &lib.sources, false)));
-    let code = codegen::rust_model_in_parts(&tape, "Fig16InParts", 40).to_string();
+    let code = codegen::rust_source(&codegen::rust_model_in_parts(&tape, "Fig16InParts", 40));
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     std::fs::write(out.join("fig16_in_parts.rs"), code).expect("OUT_DIR is writable");
 }

@@ -426,6 +426,58 @@ pub fn rust_ident(name: &str) -> String {
     s
 }
 
+/// Generated code as source text for a file (a build script's output, the
+/// benchmark's crates): the tokens of `code`, with a line break after each
+/// statement and brace.
+///
+/// Not `TokenStream::to_string`, which prints everything on one line: rustc
+/// finds the column of a span (for the `Location` of each bounds check's
+/// panic, thousands in a large model) by counting the characters from the
+/// start of its line, so on a single line of a megabyte each look-up costs
+/// its offset in the file and a model's build time grows with the square of
+/// its size (a cascade of 64 dividers: 37 s on one line, 12 s in lines).
+/// `hydro_model!` is not concerned: its tokens carry the span of the macro
+/// call.
+pub fn rust_source(code: &TokenStream) -> String {
+    use proc_macro2::{Delimiter, Spacing, TokenTree};
+    fn walk(ts: &TokenStream, out: &mut String) {
+        for tt in ts.clone() {
+            match tt {
+                TokenTree::Group(g) => {
+                    let (open, close) = match g.delimiter() {
+                        Delimiter::Brace => ("{\n", "}\n"),
+                        Delimiter::Parenthesis => ("(", ") "),
+                        Delimiter::Bracket => ("[", "] "),
+                        Delimiter::None => ("", " "),
+                    };
+                    out.push_str(open);
+                    walk(&g.stream(), out);
+                    out.push_str(close);
+                }
+                TokenTree::Punct(p) => {
+                    out.push(p.as_char());
+                    if p.as_char() == ';' {
+                        out.push('\n');
+                    } else if p.spacing() == Spacing::Alone {
+                        out.push(' ');
+                    }
+                }
+                TokenTree::Ident(i) => {
+                    out.push_str(&i.to_string());
+                    out.push(' ');
+                }
+                TokenTree::Literal(l) => {
+                    out.push_str(&l.to_string());
+                    out.push(' ');
+                }
+            }
+        }
+    }
+    let mut out = String::new();
+    walk(code, &mut out);
+    out
+}
+
 /// The whole generated model: `pub struct <type_name>` and its impls.
 pub fn rust_model(tape: &Tape, type_name: &str) -> TokenStream {
     rust_model_in_parts(tape, type_name, PART_SIZE)

@@ -97,3 +97,20 @@ fn initial_equation_sets_the_start_value() {
     let p = tape.parameter_values(&[]);
     assert_eq!(ir::Tape::eval_start(&tape.start_x[0], &p), 6.0);
 }
+
+/// The source text for files has the same tokens as the generated code, on
+/// short lines (rustc's column look-ups are linear in the line's length).
+#[test]
+fn source_text_has_the_same_tokens_on_short_lines() {
+    let mut lib = Library::new();
+    lib.load(&Library::builtin_dir());
+    let tape = tape_of(&lib, "Fig16");
+    for part_size in [40, usize::MAX] {
+        let code = codegen::rust_model_in_parts(&tape, "Fig16", part_size);
+        let text = codegen::rust_source(&code);
+        let back: proc_macro2::TokenStream = text.parse().expect("the text lexes");
+        assert_eq!(back.to_string(), code.to_string());
+        let longest = text.lines().map(str::len).max().unwrap_or(0);
+        assert!(longest < 2000, "a line of {longest} characters");
+    }
+}

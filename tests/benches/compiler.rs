@@ -184,11 +184,28 @@ fn main() {
         let eqs = flat.equations.len();
         let interp = InterpretedModel::new(tape.clone());
         let (f_i, j_i) = eval_times(&interp, 2000);
+        // With HYD_BENCH_DUMP=<dir>: the generated code (as hydro_model! emits
+        // it), one file per model, for inspection (`rustc --emit=llvm-ir`).
+        if let Ok(dir) = std::env::var("HYD_BENCH_DUMP") {
+            let _ = std::fs::create_dir_all(&dir);
+            let code =
+                codegen::rust_source(&codegen::rust_model_in_parts(&tape, "Bench", part_size));
+            let _ = std::fs::write(format!("{dir}/{}.rs", name.to_lowercase()), code);
+            if let Some(t) = text {
+                let _ = std::fs::write(format!("{dir}/{}.hyd", name.to_lowercase()), t);
+            }
+        }
         if std::env::var("HYD_BENCH_RUSTC").is_ok() {
             generated.push(Generated {
                 name: name.clone(),
-                parts: codegen::rust_model_in_parts(&tape, "Bench", part_size).to_string(),
-                whole: codegen::rust_model_in_parts(&tape, "Bench", usize::MAX).to_string(),
+                parts: codegen::rust_source(&codegen::rust_model_in_parts(
+                    &tape, "Bench", part_size,
+                )),
+                whole: codegen::rust_source(&codegen::rust_model_in_parts(
+                    &tape,
+                    "Bench",
+                    usize::MAX,
+                )),
                 ops: tape.ops.len(),
                 f_i,
                 j_i,
