@@ -69,13 +69,26 @@ pub const PART_SIZE: usize = 2000;
 /// given to [`rust_model_in_parts`], if smaller).
 const RECOMPUTE_PART: usize = 256;
 
-/// An entry point of the generated model, for the helper functions its body
-/// is split into: its name, and its output parameters (`dx: &mut [f64]`)
-/// and their names as arguments (`dx`).
+/// An entry point of the generated model: its name (for the helper
+/// functions its body is split into), and its output parameters with their
+/// lengths (`dx`, `n_states`).
 struct Entry {
     name: &'static str,
-    outs: TokenStream,
-    args: TokenStream,
+    outs: Vec<(Ident, usize)>,
+}
+
+/// `let x: &[f64; 4] = x.first_chunk().unwrap();` (`&mut` for outputs): the
+/// program reads and writes arrays of fixed length, whose constant indices
+/// rustc checks at compile time, instead of slices, each index of which
+/// would be a run-time bounds check (a branch, a basic block and a panic
+/// `Location` for rustc and LLVM to build, ~20k in Chain64).
+fn as_array(name: &Ident, elem: TokenStream, len: usize, out: bool) -> TokenStream {
+    let n = usize_lit(len);
+    if out {
+        quote!(let #name: &mut [#elem; #n] = #name.first_chunk_mut().unwrap();)
+    } else {
+        quote!(let #name: &[#elem; #n] = #name.first_chunk().unwrap();)
+    }
 }
 
 /// Straight-line code for the instructions of `prog` that hands result `k`
@@ -113,6 +126,11 @@ fn program(
         )
     };
     let part_size = part_size.max(1);
+    let (nx, nz, nm) = (
+        usize_lit(tape.n_states),
+        usize_lit(tape.n_alg),
+        usize_lit(tape.relations.len()),
+    );
     let part_of = |pos: usize| pos / part_size;
     let n_parts = prog.len().div_ceil(part_size).max(1);
     let mut pos_of: HashMap<Reg, usize> = HashMap::new();
@@ -143,12 +161,49 @@ fn program(
     let mut free: Vec<usize> = Vec::new();
     let mut n_slots = 0usize;
     let mut stmts = TokenStream::new();
+    // The slice parameters the program reads or writes as arrays (all of
+    // them where the parts' signatures take them).
+    let reads = |f: fn(&Op) -> bool| {
+        n_parts > 1
+            || prog
+                .iter()
+                .chain(results)
+                .any(|&i| f(&tape.ops[i as usize]))
+    };
     let mut body = TokenStream::new();
+    if reads(|op| matches!(op, Op::State(_))) {
+        body.extend(as_array(
+            &format_ident!("x"),
+            quote!(f64),
+            tape.n_states,
+            false,
+        ));
+    }
+    if reads(|op| matches!(op, Op::Alg(_))) {
+        body.extend(as_array(
+            &format_ident!("z"),
+            quote!(f64),
+            tape.n_alg,
+            false,
+        ));
+    }
+    if reads(|op| matches!(op, Op::Mode(_))) {
+        let m = format_ident!("modes");
+        body.extend(as_array(&m, quote!(bool), tape.relations.len(), false));
+    }
+    if n_parts > 1 || !results.is_empty() {
+        for (id, len) in &entry.outs {
+            body.extend(as_array(id, quote!(f64), *len, true));
+        }
+    }
+    let ids: Vec<&Ident> = entry.outs.iter().map(|o| &o.0).collect();
+    let lens: Vec<Literal> = entry.outs.iter().map(|o| usize_lit(o.1)).collect();
+    let outs = quote!(#(#ids: &mut [f64; #lens]),*);
+    let args = quote!(#(#ids),*);
+    let nc = usize_lit(cross.len().max(1));
     if n_parts > 1 {
-        let nc = usize_lit(cross.len().max(1));
         body.extend(quote!(let mut c = [0.0f64; #nc];));
     }
-    let (outs, args) = (&entry.outs, &entry.args);
     let mut close_part = |k: usize, stmts: &mut TokenStream, body: &mut TokenStream| {
         if n_parts == 1 {
             body.extend(std::mem::take(stmts));
@@ -159,7 +214,7 @@ fn program(
         let code = std::mem::take(stmts);
         helpers.extend(quote! {
             #[inline(never)]
-            fn #f(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], c: &mut [f64], #outs) {
+            fn #f(&self, t: f64, x: &[f64; #nx], z: &[f64; #nz], modes: &[bool; #nm], c: &mut [f64; #nc], #outs) {
                 #code
             }
         });
@@ -601,6 +656,15 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             quote!(z[#i] = #v;)
         })
         .collect();
+    let mut start_arrays = TokenStream::new();
+    if !start_x.is_empty() {
+        let x = format_ident!("x");
+        start_arrays.extend(as_array(&x, quote!(f64), tape.n_states, true));
+    }
+    if !start_z.is_empty() {
+        let z = format_ident!("z");
+        start_arrays.extend(as_array(&z, quote!(f64), tape.n_alg, true));
+    }
     // One program per entry point, its results written through `write`.
     let mut helpers = TokenStream::new();
     let mut fn_names: Vec<String> = Vec::new();
@@ -619,20 +683,20 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             &mut fn_names,
         )
     };
-    let entry = |name: &'static str, outs: &[&str]| {
-        let ids: Vec<Ident> = outs.iter().map(|o| format_ident!("{}", o)).collect();
-        Entry {
-            name,
-            outs: quote!(#(#ids: &mut [f64]),*),
-            args: quote!(#(#ids),*),
-        }
+    let entry = |name: &'static str, outs: &[(&str, usize)]| Entry {
+        name,
+        outs: outs
+            .iter()
+            .map(|&(o, len)| (format_ident!("{}", o), len))
+            .collect(),
     };
+    let (nx_, nz_, nzc_) = (tape.n_states, tape.n_alg, tape.relations.len());
     let results: Vec<Reg> = tape.f.iter().chain(&tape.g).copied().collect();
     let nf = tape.f.len();
     let eval_body = emit(
         &tape.prog_eval,
         &results,
-        entry("eval", &["dx", "res"]),
+        entry("eval", &[("dx", nx_), ("res", nz_)]),
         &|k, v| {
             if k < nf {
                 let i = usize_lit(k);
@@ -647,7 +711,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
     let jac_body = emit(
         &tape.prog_jac,
         &results,
-        entry("jac", &["values"]),
+        entry("jac", &[("values", tape.jac.len())]),
         &|k, v| {
             let k = usize_lit(k);
             quote!(values[#k] = #v;)
@@ -662,15 +726,25 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         })
         .collect();
     let results: Vec<Reg> = tape.relations.iter().map(|r| r.zc).collect();
-    let zc_body = emit(&tape.prog_zc, &results, entry("zc", &["zc"]), &|k, v| {
-        let k = usize_lit(k);
-        quote!(zc[#k] = #v;)
-    });
+    let zc_body = emit(
+        &tape.prog_zc,
+        &results,
+        entry("zc", &[("zc", nzc_)]),
+        &|k, v| {
+            let k = usize_lit(k);
+            quote!(zc[#k] = #v;)
+        },
+    );
     let results: Vec<Reg> = tape.outputs.iter().map(|o| o.1).collect();
-    let out_body = emit(&tape.prog_out, &results, entry("out", &["y"]), &|k, v| {
-        let k = usize_lit(k);
-        quote!(y[#k] = #v;)
-    });
+    let out_body = emit(
+        &tape.prog_out,
+        &results,
+        entry("out", &[("y", tape.outputs.len())]),
+        &|k, v| {
+            let k = usize_lit(k);
+            quote!(y[#k] = #v;)
+        },
+    );
     // The initialization problem, only where the model has one.
     let init_fns = if tape.init_states.is_empty() {
         TokenStream::new()
@@ -680,7 +754,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         let res_body = emit(
             &tape.prog_init,
             &tape.init_res,
-            entry("init", &["res"]),
+            entry("init", &[("res", k)]),
             &|i, v| {
                 let i = usize_lit(i);
                 quote!(res[#i] = #v;)
@@ -690,7 +764,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         let jac_body = emit(
             &tape.prog_init_jac,
             &results,
-            entry("init_jac", &["jac"]),
+            entry("init_jac", &[("jac", k * n)]),
             &|e, v| {
                 let (row, col, _) = tape.init_jac[e];
                 let idx = usize_lit(row + col * k);
@@ -839,6 +913,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 }
             }
             fn start(&self, x: &mut [f64], z: &mut [f64]) {
+                #start_arrays
                 #(#start_x)*
                 #(#start_z)*
             }
