@@ -60,9 +60,10 @@ fn f1(b: Builtin, a: TokenStream) -> TokenStream {
 /// and LLVM (scheduling, register allocation) over straight-line code grows
 /// faster than its length, and parts bound it. Measured with
 /// `HYD_BENCH_RUSTC=1 cargo bench -p hydro-tests --bench compiler`: a
-/// cascade of 64 dividers (21k instructions) builds in 44 s in parts of 2000
-/// against 48 s as one function; models up to ~2000 instructions (Fig16 has
-/// 500) are not split at all.
+/// cascade of 64 dividers (21k instructions) builds in 11 s in parts of 2000
+/// against 23 s as one function, and the build time per instruction in
+/// parts is flat from 8 to 64 dividers; models up to ~2000 instructions
+/// (Fig16 has 500) are not split at all.
 pub const PART_SIZE: usize = 2000;
 
 /// Most parameters recomputed in one generated function (or the part size
