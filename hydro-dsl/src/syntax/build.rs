@@ -63,24 +63,10 @@ fn span_of(file: FileId, pair: &Pair<'_>) -> Span {
     Span::new(file, pair.start(), pair.start() + n)
 }
 
-/// Token rules that carry no information once the tree is built.
+/// Token rules that carry no information once the tree is built: those the
+/// tree leaves out, and `:` (kept there for the subscript `[:]`).
 fn is_punct(rule: Rule) -> bool {
-    matches!(
-        rule,
-        Rule::SEMI
-            | Rule::COMMA
-            | Rule::EQ
-            | Rule::ASSIGN
-            | Rule::COLON
-            | Rule::LPAREN
-            | Rule::RPAREN
-            | Rule::LBRACKET
-            | Rule::RBRACKET
-            | Rule::LBRACE
-            | Rule::RBRACE
-            | Rule::PLUS
-            | Rule::EOI
-    )
+    super::tree::dropped(rule) || rule == Rule::COLON
 }
 
 /// The meaningful children of a pair.

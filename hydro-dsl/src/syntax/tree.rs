@@ -28,7 +28,7 @@ pub(super) struct Tree<'i> {
 
 /// Token rules that carry no information once the tree is built (`:` does:
 /// it is the subscript `[:]`).
-fn dropped(rule: Rule) -> bool {
+pub(super) fn dropped(rule: Rule) -> bool {
     matches!(
         rule,
         Rule::SEMI
