@@ -78,17 +78,20 @@ struct Entry {
     outs: Vec<(Ident, usize)>,
 }
 
-/// `let x: &[f64; 4] = x.first_chunk().unwrap();` (`&mut` for outputs): the
-/// program reads and writes arrays of fixed length, whose constant indices
-/// rustc checks at compile time, instead of slices, each index of which
-/// would be a run-time bounds check (a branch, a basic block and a panic
-/// `Location` for rustc and LLVM to build, ~20k in Chain64).
+/// `let x: &[f64; 4] = x.first_chunk().expect(…);` (`&mut` for outputs):
+/// the program reads and writes arrays of fixed length, whose constant
+/// indices rustc checks at compile time, instead of slices, each index of
+/// which would be a run-time bounds check (a branch, a basic block and a
+/// panic `Location` for rustc and LLVM to build, ~20k in Chain64). A slice
+/// shorter than the `Model` contract says is a caller's bug: the panic
+/// names the argument and the length it needs.
 fn as_array(name: &Ident, elem: TokenStream, len: usize, out: bool) -> TokenStream {
     let n = usize_lit(len);
+    let msg = format!("`{name}` must hold at least {len} values");
     if out {
-        quote!(let #name: &mut [#elem; #n] = #name.first_chunk_mut().unwrap();)
+        quote!(let #name: &mut [#elem; #n] = #name.first_chunk_mut().expect(#msg);)
     } else {
-        quote!(let #name: &[#elem; #n] = #name.first_chunk().unwrap();)
+        quote!(let #name: &[#elem; #n] = #name.first_chunk().expect(#msg);)
     }
 }
 

@@ -194,3 +194,15 @@ fn native_and_interpreted_agree_on_every_example_model() {
         2.0,
     );
 }
+
+// A slice shorter than the `Model` contract asks for is the caller's bug:
+// the generated code refuses it naming the argument and the length, rather
+// than reading past its end or failing at some later index.
+#[test]
+#[should_panic(expected = "`x` must hold at least 11 values")]
+fn native_code_names_a_short_state_slice() {
+    let m = models::Fig16::default();
+    let modes = vec![false; m.n_zero_crossings()];
+    let mut dx = [0.0; 11];
+    m.eval(0.0, &[0.0; 3], &[], &modes, &mut dx, &mut []);
+}
