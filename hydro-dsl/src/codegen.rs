@@ -943,21 +943,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 #zc_body
             }
             fn initial_modes(&self, t: f64, x: &[f64], z: &[f64], modes: &mut [bool]) {
-                let mut zc = [0.0f64; #nzc];
-                for _ in 0..4 {
-                    self.zero_crossings(t, x, z, modes, &mut zc);
-                    let mut changed = false;
-                    for i in 0..#nzc {
-                        let holds = zc[i] > 0.0 || (zc[i] == 0.0 && Self::INCLUSIVE[i]);
-                        if modes[i] != holds {
-                            modes[i] = holds;
-                            changed = true;
-                        }
-                    }
-                    if !changed {
-                        break;
-                    }
-                }
+                ::hydro::model::modes_from_relations(self, t, x, z, modes, |i| Self::INCLUSIVE[i]);
             }
             fn is_time_relation(&self, i: usize) -> bool { Self::TIME_RELATION[i] }
             fn next_time_event(&self, t: f64) -> f64 {

@@ -268,22 +268,8 @@ impl Model for InterpretedModel {
         }
     }
     fn initial_modes(&self, t: f64, x: &[f64], z: &[f64], modes: &mut [bool]) {
-        let mut zc = vec![0.0; modes.len()];
-        // Nested branches may depend on other modes: iterate to a fixed point.
-        for _ in 0..4 {
-            self.zero_crossings(t, x, z, modes, &mut zc);
-            let mut changed = false;
-            for (i, rel) in self.tape.relations.iter().enumerate() {
-                let holds = zc[i] > 0.0 || (zc[i] == 0.0 && rel.inclusive);
-                if modes[i] != holds {
-                    modes[i] = holds;
-                    changed = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
+        let rels = &self.tape.relations;
+        crate::model::modes_from_relations(self, t, x, z, modes, |i| rels[i].inclusive);
     }
     fn is_time_relation(&self, i: usize) -> bool {
         self.tape.relations[i].time_event.is_some()

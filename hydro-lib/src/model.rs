@@ -364,6 +364,37 @@ pub fn set_parameter_by_name<M: Model + ?Sized>(
     Ok(())
 }
 
+/// [`Model::initial_modes`] from the zero-crossing functions: relation `i`
+/// holds where its function is positive, or zero and `inclusive(i)` (`<=`,
+/// `>=`). Nested branches may make one relation's function depend on
+/// another's mode, so the modes are iterated to a fixed point (at most four
+/// rounds, from the guess in `modes`). What the compiled and the interpreted
+/// models both do; not a hot call (allocates).
+pub fn modes_from_relations<M: Model + ?Sized>(
+    model: &M,
+    t: f64,
+    x: &[f64],
+    z: &[f64],
+    modes: &mut [bool],
+    inclusive: impl Fn(usize) -> bool,
+) {
+    let mut zc = vec![0.0; modes.len()];
+    for _ in 0..4 {
+        model.zero_crossings(t, x, z, modes, &mut zc);
+        let mut changed = false;
+        for (i, (m, &g)) in modes.iter_mut().zip(&zc).enumerate() {
+            let holds = g > 0.0 || (g == 0.0 && inclusive(i));
+            if *m != holds {
+                *m = holds;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+}
+
 /// Name of unknown `k` of `y = [x; z]`.
 pub fn unknown_name<M: Model + ?Sized>(model: &M, k: usize) -> &str {
     let n = model.n_states();
