@@ -36,6 +36,25 @@ pub struct RunArgs {
     /// Set a parameter by its full flat name: --set cylA.alpha=2500 (repeatable); what derives from it is recomputed.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     pub set: Vec<String>,
+    /// Highest order of the integrator (1-5). Lower orders are stable closer
+    /// to the imaginary axis: a lightly damped mode (a valve spool on its oil
+    /// springs) that limits the step at orders 4-5 may run faster at 3 or 4;
+    /// `--stats` shows the steps taken at each order.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=5))]
+    pub max_order: Option<u8>,
+    /// Integration formulas: `ndf` (numerical differentiation formulas, the
+    /// default) or `bdf` (backward differentiation formulas).
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+}
+
+/// The formulas of `--method`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum MethodArg {
+    /// numerical differentiation formulas (Klopfenstein-Shampine)
+    Ndf,
+    /// backward differentiation formulas
+    Bdf,
 }
 
 /// The index of the settable parameter `name`, or an error listing close matches.
@@ -142,10 +161,19 @@ pub fn simulation_options(
         t0,
         t_end: t1,
         output: OutputTimes::Every(dt),
-        solver: SolverOptions {
-            rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Scalar(atol),
-            ..SolverOptions::default()
+        solver: {
+            let default = SolverOptions::default();
+            SolverOptions {
+                rtol: Tolerance::Scalar(rtol),
+                atol: Tolerance::Scalar(atol),
+                max_order: a.max_order.map_or(default.max_order, usize::from),
+                method: match a.method {
+                    Some(MethodArg::Ndf) => crate::Method::Ndf,
+                    Some(MethodArg::Bdf) => crate::Method::Bdf,
+                    None => default.method,
+                },
+                ..default
+            }
         },
     })
 }
@@ -324,17 +352,25 @@ pub fn write_text(text: &str, out: Option<&std::path::Path>) -> Result<(), Strin
     }
 }
 
-/// The `--stats` report: steps, rejections, evaluations, factorizations,
-/// Newton iterations, events and wall time.
+/// The `--stats` report: steps (and how many at each order), rejections,
+/// evaluations, factorizations, Newton iterations, events and wall time.
 pub fn stats_text(s: &crate::Stats, wall: std::time::Duration) -> String {
+    let orders: Vec<String> = s
+        .order_steps
+        .iter()
+        .enumerate()
+        .map(|(k, n)| format!("{}: {n}", k + 1))
+        .collect();
     format!(
         "steps: {} (rejected: {} by the error test, {} by Newton convergence)\n\
+         steps at each order: {}\n\
          right-hand side evaluations: {}, Jacobian evaluations: {}, LU factorizations: {}\n\
          Newton iterations: {}, events: {} ({} time events)\n\
          wall time: {:.3} s",
         s.steps,
         s.rejected_error_test,
         s.rejected_convergence,
+        orders.join(", "),
         s.f_evals,
         s.jac_evals,
         s.lu_factorizations,

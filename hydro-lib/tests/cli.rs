@@ -499,3 +499,47 @@ fn a_model_started_at_rest_from_the_command_line() {
         assert!((x - 2f64.sqrt()).abs() < 1e-6, "{row:?}");
     }
 }
+
+#[test]
+fn max_order_and_method_reach_the_integrator() {
+    // at most order 2: the statistics show no step at orders 3 to 5
+    let o = run(hydro()
+        .args(["simulate", MODEL, "--model", "Fig16", "--t-end", "0.5"])
+        .args([
+            "--max-order",
+            "2",
+            "--method",
+            "bdf",
+            "--stats",
+            "--vars",
+            "cylA.x",
+        ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let line = o
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("steps at each order: "))
+        .unwrap_or_else(|| panic!("no order line in {}", o.stderr));
+    let counts: Vec<usize> = line["steps at each order: ".len()..]
+        .split(", ")
+        .map(|kv| kv.split(": ").nth(1).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(counts.len(), 5, "{line}");
+    assert!(counts[0] + counts[1] > 0, "{line}");
+    assert_eq!(&counts[2..], &[0, 0, 0], "{line}");
+    // by default the higher orders are used on the same run
+    let o = run(hydro()
+        .args(["simulate", MODEL, "--model", "Fig16", "--t-end", "0.5"])
+        .args(["--stats", "--vars", "cylA.x"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let line = o
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("steps at each order: "))
+        .unwrap();
+    assert!(!line.ends_with("3: 0, 4: 0, 5: 0"), "{line}");
+    // an order outside 1..=5 is refused with the range
+    let o = run(hydro().args(["simulate", MODEL, "--model", "Fig16", "--max-order", "6"]));
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(o.stderr.contains("1..=5"), "{}", o.stderr);
+}

@@ -43,6 +43,8 @@ fn native_csv_is_the_interpreted_csv() {
         rtol: None,
         atol: None,
         set: Vec::new(),
+        max_order: None,
+        method: None,
     };
     let opts = simulation_options(&run, &flat.experiment).expect("options");
     let (traj, failure) = simulate_with_progress(&m, &opts);
