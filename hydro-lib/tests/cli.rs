@@ -514,30 +514,28 @@ fn max_order_and_method_reach_the_integrator() {
             "--vars",
             "cylA.x",
         ]));
+    // the counts of `steps at each order: 1: a, 2: b, …` in --stats
+    let order_counts = |stderr: &str| -> Vec<usize> {
+        let line = stderr
+            .lines()
+            .find_map(|l| l.strip_prefix("steps at each order: "))
+            .unwrap_or_else(|| panic!("no order line in {stderr}"));
+        line.split(", ")
+            .map(|kv| kv.split(": ").nth(1).unwrap().parse().unwrap())
+            .collect()
+    };
     assert_eq!(o.code, 0, "{}", o.stderr);
-    let line = o
-        .stderr
-        .lines()
-        .find(|l| l.starts_with("steps at each order: "))
-        .unwrap_or_else(|| panic!("no order line in {}", o.stderr));
-    let counts: Vec<usize> = line["steps at each order: ".len()..]
-        .split(", ")
-        .map(|kv| kv.split(": ").nth(1).unwrap().parse().unwrap())
-        .collect();
-    assert_eq!(counts.len(), 5, "{line}");
-    assert!(counts[0] + counts[1] > 0, "{line}");
-    assert_eq!(&counts[2..], &[0, 0, 0], "{line}");
+    let counts = order_counts(&o.stderr);
+    assert_eq!(counts.len(), 5, "{counts:?}");
+    assert!(counts[0] + counts[1] > 0, "{counts:?}");
+    assert_eq!(&counts[2..], &[0, 0, 0], "{counts:?}");
     // by default the higher orders are used on the same run
     let o = run(hydro()
         .args(["simulate", MODEL, "--model", "Fig16", "--t-end", "0.5"])
         .args(["--stats", "--vars", "cylA.x"]));
     assert_eq!(o.code, 0, "{}", o.stderr);
-    let line = o
-        .stderr
-        .lines()
-        .find(|l| l.starts_with("steps at each order: "))
-        .unwrap();
-    assert!(!line.ends_with("3: 0, 4: 0, 5: 0"), "{line}");
+    let counts = order_counts(&o.stderr);
+    assert!(counts[2..].iter().sum::<usize>() > 0, "{counts:?}");
     // an order outside 1..=5 is refused with the range
     let o = run(hydro().args(["simulate", MODEL, "--model", "Fig16", "--max-order", "6"]));
     assert_eq!(o.code, 2, "{}", o.stderr);
