@@ -108,28 +108,36 @@ fn blow_up_underflows_the_step_size() {
     assert_eq!(tr.len(), 50);
 }
 
+/// The sizes and names of a DAE with one state `x` and one algebraic
+/// unknown `z`, both output.
+macro_rules! one_state_x_one_algebraic_z {
+    () => {
+        fn n_states(&self) -> usize {
+            1
+        }
+        fn n_algebraic(&self) -> usize {
+            1
+        }
+        fn n_outputs(&self) -> usize {
+            2
+        }
+        fn state_name(&self, _i: usize) -> &str {
+            "x"
+        }
+        fn algebraic_name(&self, _i: usize) -> &str {
+            "z"
+        }
+        fn output_name(&self, i: usize) -> &str {
+            ["x", "z"][i]
+        }
+    };
+}
+
 /// `x' = -x`, `0 = z² + 1`: no real consistent `z`.
 struct NoConsistentZ;
 
 impl Model for NoConsistentZ {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_algebraic(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        2
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn algebraic_name(&self, _i: usize) -> &str {
-        "z"
-    }
-    fn output_name(&self, i: usize) -> &str {
-        ["x", "z"][i]
-    }
+    one_state_x_one_algebraic_z!();
     fn start(&self, x: &mut [f64], z: &mut [f64]) {
         x[0] = 1.0;
         z[0] = 0.3;
@@ -196,24 +204,7 @@ fn invalid_tolerances_are_rejected() {
 struct LosesItsAlgebraicVariable;
 
 impl Model for LosesItsAlgebraicVariable {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_algebraic(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        2
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn algebraic_name(&self, _i: usize) -> &str {
-        "z"
-    }
-    fn output_name(&self, i: usize) -> &str {
-        ["x", "z"][i]
-    }
+    one_state_x_one_algebraic_z!();
     fn start(&self, x: &mut [f64], z: &mut [f64]) {
         x[0] = 1.0;
         z[0] = 1.0;
