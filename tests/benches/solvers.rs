@@ -9,7 +9,8 @@
 //! the test set, 3 for Fig16, the same for both solvers), `RTOL` (only these
 //! tolerances, e.g. `1e-6` or `1e-6,2e-6`), `VARIANT` (only this variant of
 //! Fig16: a hydro one or `diffsol`), `REF_RTOL` (tolerance of Fig16's
-//! reference run). Without `VARIANT`, a ladder of hydro runs (four
+//! reference run), `ERR_AT` (also print where each Fig16 run's largest
+//! error is: output instant and state). Without `VARIANT`, a ladder of hydro runs (four
 //! tolerances per decade) gives the comparison with diffsol at equal
 //! achieved error, the measure the wall-time aim is about. The measured
 //! runs go through `measured`, so that `valgrind --tool=callgrind
@@ -133,6 +134,7 @@ fn run_testset<M: Model>(p: &Problem<M>, atol_factor: f64) {
 /// state's range over the reference trajectory.
 fn range_error(tr: &hydro::Trajectory, reference: &hydro::Trajectory) -> f64 {
     let mut worst: f64 = 0.0;
+    let mut at = (0, 0);
     for j in 0..11 {
         let col: Vec<f64> = (0..reference.len()).map(|i| reference.row(i)[j]).collect();
         let (lo, hi) = col
@@ -140,8 +142,20 @@ fn range_error(tr: &hydro::Trajectory, reference: &hydro::Trajectory) -> f64 {
             .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
         let range = (hi - lo).max(1e-300);
         for (i, c) in col.iter().enumerate().take(tr.len()) {
-            worst = worst.max((tr.row(i)[j] - c).abs() / range);
+            let e = (tr.row(i)[j] - c).abs() / range;
+            if e > worst {
+                worst = e;
+                at = (i, j);
+            }
         }
+    }
+    if std::env::var("ERR_AT").is_ok() {
+        let (i, j) = at;
+        println!(
+            "  largest error at output {i} (t = {}), state {j} ({}), error {worst:.2e}",
+            tr.t.get(i).copied().unwrap_or(f64::NAN),
+            tr.names.get(j).map_or("?", |n| n.as_str())
+        );
     }
     worst
 }

@@ -219,7 +219,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     pub k_used: usize,
     last_err_norm: f64,
     last_iters: usize,
-    /// the unknown with the largest weighted error or correction lately
+    /// the unknown with the largest weighted error or correction of the
+    /// last failed attempt (see [`Bdf::locate_worst`])
     pub worst: usize,
     /// skip the local error test (fixed-step use, e.g. convergence-order
     /// studies); the caller then chooses `h` and the order
@@ -760,30 +761,23 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 &mut self.rate,
                 &mut self.rhs,
                 &mut self.worst,
-                |y, d, b, bad| {
+                |y, d, b| {
                     f_evals += 1;
                     let (x, z) = y.split_at(n);
                     {
                         let (f, g) = fbuf.split_at_mut(n);
                         model.eval(t_new, x, z, modes, f, g);
                     }
+                    // (a non-finite value shows in the corrector's norm)
                     let (bx, bz) = b.split_at_mut(n);
-                    let mut finite = true;
-                    for (((bi, fi), pi), di) in
-                        bx.iter_mut().zip(&fbuf[..n]).zip(&psi[..n]).zip(&d[..n])
-                    {
-                        *bi = c * fi - pi - di;
-                        finite &= bi.is_finite();
+                    let (fx, fz) = fbuf.split_at(n);
+                    let (fx, px, dx) = (&fx[..bx.len()], &psi[..bx.len()], &d[..bx.len()]);
+                    for i in 0..bx.len() {
+                        bx[i] = c * fx[i] - px[i] - dx[i];
                     }
-                    for (bi, gi) in bz.iter_mut().zip(&fbuf[n..]) {
+                    for (bi, gi) in bz.iter_mut().zip(fz) {
                         *bi = -gi;
-                        finite &= bi.is_finite();
                     }
-                    if finite {
-                        return true;
-                    }
-                    *bad = b.iter().position(|v| !v.is_finite()).unwrap_or(0);
-                    false
                 },
             );
             self.stats.f_evals += f_evals;
@@ -797,7 +791,10 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                     self.stats.rejected_convergence += 1;
                     failures += 1;
                     last_failure = if let NewtonOutcome::NonFinite(_, b) = outcome {
-                        self.worst = b;
+                        // the culprit is the first non-finite value of the
+                        // model's f or g, if any (the corrector only sees
+                        // the solution, into which the LU spreads it)
+                        self.worst = self.fbuf.iter().position(|v| !v.is_finite()).unwrap_or(b);
                         Failure::NonFinite
                     } else {
                         Failure::Convergence
@@ -820,15 +817,10 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
 
             // --- error test
             let ec = self.err_const[k];
-            let mut wmax = -1.0;
             let mut sum = 0.0;
-            for (i, (dc, wi)) in self.dcor.iter().zip(&self.winv).enumerate() {
+            for (dc, wi) in self.dcor.iter().zip(&self.winv) {
                 let q = ec * dc * wi;
                 sum += q * q;
-                if q.abs() > wmax {
-                    wmax = q.abs();
-                    self.worst = i;
-                }
             }
             let err_norm = if nn == 0 {
                 0.0
@@ -836,6 +828,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 (sum / nn as f64).sqrt()
             };
             if (err_norm.is_nan() || err_norm > 1.0) && !self.accept_all {
+                self.locate_worst();
                 self.stats.rejected_error_test += 1;
                 failures += 1;
                 err_failures += 1;
@@ -923,6 +916,20 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.h = h;
         self.n_equal = 0;
         Ok(())
+    }
+
+    /// Set [`Bdf::worst`] to the unknown with the largest weighted error
+    /// estimate of the last attempt (kept off the hot path: only failures
+    /// name it).
+    pub fn locate_worst(&mut self) {
+        let mut best = -1.0;
+        for (i, (dc, wi)) in self.dcor.iter().zip(&self.winv).enumerate() {
+            let a = (dc * wi).abs();
+            if a > best {
+                best = a;
+                self.worst = i;
+            }
+        }
     }
 
     fn force_new_jacobian(&mut self) {

@@ -295,7 +295,10 @@ pub fn integrate<M: Model, O: Observer>(
         observer.output(t0, &y, &bdf.modes);
         next_out += 1;
     }
-    let has_time_relations = (0..nzc).any(|i| model.is_time_relation(i));
+    // the relations searched for sign changes (time relations are hit
+    // exactly instead), listed once: the check runs after every step
+    let state_relations: Vec<usize> = (0..nzc).filter(|&i| !model.is_time_relation(i)).collect();
+    let has_time_relations = state_relations.len() < nzc;
     let mut ybuf = vec![0.0; nn];
     let mut zc_old = vec![0.0; nzc];
     let mut zbuf = vec![0.0; nzc];
@@ -318,6 +321,7 @@ pub fn integrate<M: Model, O: Observer>(
         iterations += 1;
         // (every iteration takes a step, but bound the loop regardless)
         if bdf.stats.steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
+            bdf.locate_worst();
             let e = SolverError::MaxSteps {
                 t: bdf.t,
                 h: bdf.h,
@@ -349,10 +353,7 @@ pub fn integrate<M: Model, O: Observer>(
                 model.zero_crossings(t_new, x, z, &bdf.modes, &mut zc);
             }
             let mut have_old = false;
-            for i in 0..nzc {
-                if model.is_time_relation(i) {
-                    continue;
-                }
+            for &i in &state_relations {
                 let sign = if bdf.modes[i] { 1.0 } else { -1.0 };
                 if sign * zc[i] >= 0.0 {
                     continue;

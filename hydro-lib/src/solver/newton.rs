@@ -43,17 +43,25 @@ impl Default for NewtonSettings {
 ///
 /// Solves for the correction `d` in `y = y_pred + d`. On entry `y` holds the
 /// prediction and `d` is zero. Each iteration evaluates
-/// `residual(y, d, b)` (the right-hand side of the linear system, `false`
-/// if non-finite, with the index of the offending component in `bad`),
-/// solves with the factored iteration matrix, scales the first `n_scaled`
+/// `residual(y, d, b)` (the right-hand side of the linear system), solves
+/// with the factored iteration matrix, scales the first `n_scaled`
 /// components of the solution by `scaling` (CVODE's correction for a stale
 /// `h·γ` in the factorization), and adds it to `y` and `d`.
 ///
 /// Convergence is declared when `‖δ‖·min(1, rate) ≤ tol`, where `rate` is
 /// the estimated contraction rate carried across steps in `rate` (reset to 1
-/// by the caller after a new factorization). `worst` gets the component with
-/// the largest weighted correction of the last iteration. `winv` holds the
-/// reciprocals of the error weights (the norm multiplies instead of dividing).
+/// by the caller after a new factorization). `winv` holds the reciprocals of
+/// the error weights (the norm multiplies instead of dividing).
+///
+/// A non-finite residual is not tested for on its own: it makes the
+/// solution, and so the norm, non-finite, which ends the attempt with
+/// [`NewtonOutcome::NonFinite`] naming the first non-finite component of
+/// the correction (the caller, which has the residual, may name a better
+/// one); `y` and `d` are then garbage. When the iteration fails, `worst`
+/// gets the component with the largest weighted correction of the last
+/// iteration; on success it is left alone (the error test that follows
+/// finds its own). The per-component bookkeeping is kept off the hot path:
+/// at the sizes of lumped models it cost as much as the arithmetic.
 #[allow(clippy::too_many_arguments)]
 pub fn corrector<L: LinearSolver>(
     settings: &NewtonSettings,
@@ -66,52 +74,43 @@ pub fn corrector<L: LinearSolver>(
     rate: &mut f64,
     b: &mut DVector<f64>,
     worst: &mut usize,
-    mut residual: impl FnMut(&[f64], &[f64], &mut [f64], &mut usize) -> bool,
+    mut residual: impl FnMut(&[f64], &[f64], &mut [f64]),
 ) -> NewtonOutcome {
+    let len = b.len();
+    let (y, d, winv) = (&mut y[..len], &mut d[..len], &winv[..len]);
+    let n_scaled = n_scaled.min(len);
     let mut old_norm = 0.0;
     for m in 0..settings.max_iters {
-        let mut bad = 0;
-        if !residual(y, d, b.as_mut_slice(), &mut bad) {
-            return NewtonOutcome::NonFinite(m + 1, bad);
-        }
+        residual(y, d, b.as_mut_slice());
         ls.solve_in_place(b);
         let bs = b.as_mut_slice();
-        if scaling != 1.0 {
-            for v in bs.iter_mut().take(n_scaled) {
-                *v *= scaling;
-            }
-        }
-        // one pass: the norm, the worst component, the update
+        // y += δ, d += δ and Σ (δ·w)², with δ scaled in its first part
+        // (multiplying by 1 is exact, so an unscaled iteration is unchanged)
         let mut sum = 0.0;
-        let mut wmax = -1.0;
-        let mut imax = 0;
-        for (i, (((v, wi), yi), di)) in bs
-            .iter()
-            .zip(winv)
-            .zip(y.iter_mut())
-            .zip(d.iter_mut())
-            .enumerate()
-        {
-            let q = v * wi;
+        for i in 0..n_scaled {
+            let v = bs[i] * scaling;
+            let q = v * winv[i];
             sum += q * q;
-            let a = q.abs();
-            if a > wmax {
-                wmax = a;
-                imax = i;
-            }
-            *yi += v;
-            *di += v;
+            y[i] += v;
+            d[i] += v;
+        }
+        for i in n_scaled..len {
+            let v = bs[i];
+            let q = v * winv[i];
+            sum += q * q;
+            y[i] += v;
+            d[i] += v;
         }
         if !sum.is_finite() {
             if let Some(k) = bs.iter().position(|v| !v.is_finite()) {
+                *worst = k;
                 return NewtonOutcome::NonFinite(m + 1, k);
             }
         }
-        *worst = imax;
-        let norm = if bs.is_empty() {
+        let norm = if len == 0 {
             0.0
         } else {
-            (sum / bs.len() as f64).sqrt()
+            (sum / len as f64).sqrt()
         };
         if m > 0 {
             *rate = (0.3 * *rate).max(norm / old_norm);
@@ -121,11 +120,26 @@ pub fn corrector<L: LinearSolver>(
             return NewtonOutcome::Converged(m + 1);
         }
         if m > 0 && norm > settings.div_ratio * old_norm {
+            *worst = largest_weighted(bs, winv, n_scaled, scaling);
             return NewtonOutcome::Diverged(m + 1);
         }
         old_norm = norm;
     }
+    *worst = largest_weighted(b.as_slice(), winv, n_scaled, scaling);
     NewtonOutcome::Diverged(settings.max_iters)
+}
+
+/// Index of the largest `|δ_i·w_i|` (δ scaled in its first `n_scaled`).
+fn largest_weighted(delta: &[f64], winv: &[f64], n_scaled: usize, scaling: f64) -> usize {
+    let mut best = (-1.0, 0);
+    for (i, (v, w)) in delta.iter().zip(winv).enumerate() {
+        let s = if i < n_scaled { scaling } else { 1.0 };
+        let a = (v * s * w).abs();
+        if a > best.0 {
+            best = (a, i);
+        }
+    }
+    best.1
 }
 
 /// Result of [`damped_newton`].
