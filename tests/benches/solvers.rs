@@ -354,10 +354,11 @@ fn equal_error(
 ) {
     let lo = peers.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
     let hi = peers.iter().map(|p| p.0).fold(0.0, f64::max);
-    // from 3× looser than the loosest to 3× tighter than the tightest
+    // from 3× looser than the loosest to 10× tighter than the tightest
+    // (hydro is less accurate than diffsol at equal rtol near 1e-8)
     let mut ladder = Vec::new();
     let mut e = (3.0 * hi).log10();
-    while e >= (lo / 3.0).log10() - 1e-9 {
+    while e >= (lo / 10.0).log10() - 1e-9 {
         ladder.push(10f64.powf(e));
         e -= 0.25;
     }

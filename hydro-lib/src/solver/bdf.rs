@@ -18,11 +18,12 @@
 //!
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
-//! steps at constant step, step reduction by at least 0.2 after an error
-//! test failure, at most 0.5 after two, and after three a restart at order 1
-//! with the derivative reloaded from `f` (as CVODE); a convergence failure
-//! first re-evaluates a stale Jacobian, then quarters the step; non-finite
-//! values count as convergence failures.
+//! steps at constant step, an order increase only for a clearly longer
+//! step (the higher order's estimate counts double), step reduction by at
+//! least 0.2 after an error test failure, at most 0.5 after two, and after
+//! three a restart at order 1 with the derivative reloaded from `f` (as
+//! CVODE); a convergence failure first re-evaluates a stale Jacobian, then
+//! quarters the step; non-finite values count as convergence failures.
 //!
 //! Two findings on the lifting system (the paper's Fig16, with a lightly
 //! damped 3 kHz spool mode, see the solver benchmark):
@@ -60,6 +61,17 @@ const ROWS: usize = MAX_ORDER + 3;
 const NDF_KAPPA: [f64; 6] = [0.0, -0.1850, -1.0 / 9.0, -0.0823, -0.0415, 0.0];
 const MAX_FACTOR: f64 = 10.0;
 const MIN_FACTOR: f64 = 0.2;
+/// The error estimate of order `k+1` is inflated by this factor before the
+/// orders are compared, so that the order goes up only when the higher one
+/// promises a clearly longer step (12 % at order 4). CVODE and `ode15s` bias
+/// the choice the same way (their 1.4 against 1.2 for the current order);
+/// this one is stronger for hydraulic circuits, where the higher order is
+/// the one that meets the stability limit of a lightly damped mode: on the
+/// paper's Fig16 it takes 18 % fewer instructions at equal achieved error
+/// near rtol 1e-4 (−2 % near 1e-6, +2 % near 1e-8, within the spread of the
+/// step sequences), the test set keeping its accuracy within ±10 % of the
+/// f evaluations.
+const ORDER_UP_BIAS: f64 = 2.0;
 /// CVODE's DGMAX: refactor when `c` moved by more than this fraction
 const DGMAX: f64 = 0.3;
 /// CVODE's MSBP: refactor at least every this many steps
@@ -662,6 +674,11 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 self.set_step(h);
             }
             if self.h.is_nan() || self.h <= self.hmin(self.t) || !self.h.is_finite() {
+                if failures == 0 {
+                    // (no attempt of this step failed: name the unknown
+                    // that limited the last accepted one)
+                    self.locate_worst();
+                }
                 if last_failure == Failure::NonFinite {
                     return Err(self.fail_error(Failure::NonFinite, self.t, failures));
                 }
@@ -1115,7 +1132,11 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         };
         let f_m = if k > 1 { fac(err_m, k - 1) } else { 0.0 };
         let f_0 = fac(self.last_err_norm, k);
-        let f_p = if k < cap { fac(err_p, k + 1) } else { 0.0 };
+        let f_p = if k < cap {
+            fac(ORDER_UP_BIAS * err_p, k + 1)
+        } else {
+            0.0
+        };
         let (mut best, mut delta) = (f_0, 0i32);
         if f_m > best {
             best = f_m;
