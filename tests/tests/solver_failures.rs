@@ -57,6 +57,54 @@ fn nan_model_fails_with_non_finite() {
     assert!((tr.t_reached - 0.5).abs() < 1e-9);
 }
 
+/// `a' = -a + c/10`, `b' = -b + c/10`, `c' = -c`, with `c'` NaN once
+/// `t > 0.5`: the iteration matrix couples `c` into `a` and `b`, so the LU
+/// solve spreads the NaN over every component of the Newton correction.
+struct NanInThird;
+
+impl Model for NanInThird {
+    fn n_states(&self) -> usize {
+        3
+    }
+    fn n_outputs(&self) -> usize {
+        3
+    }
+    fn state_name(&self, i: usize) -> &str {
+        ["a", "b", "c"][i.min(2)]
+    }
+    fn output_name(&self, i: usize) -> &str {
+        self.state_name(i)
+    }
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        x.copy_from_slice(&[1.0, 2.0, 3.0]);
+    }
+    fn eval(&self, t: f64, y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        f[0] = -y[0] + 0.1 * y[2];
+        f[1] = -y[1] + 0.1 * y[2];
+        f[2] = if t > 0.5 { f64::NAN } else { -y[2] };
+    }
+    fn jacobian_dense(&self, _t: f64, _y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        // column-major: ∂f/∂a, ∂f/∂b, ∂f/∂c
+        j.copy_from_slice(&[-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.1, 0.1, -1.0]);
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y.copy_from_slice(x);
+    }
+}
+
+#[test]
+fn non_finite_failure_names_the_state_whose_derivative_is_nan() {
+    let (err, _) = match simulate(&NanInThird, &opts(1.0)) {
+        Ok(_) => panic!("a NaN model must fail"),
+        Err(v) => v,
+    };
+    assert!(matches!(err, SolverError::NonFinite { .. }), "{err:?}");
+    // not `a`, the first non-finite component of the correction
+    assert_eq!(err.variable(), "c", "{err}");
+    assert!((err.t() - 0.5).abs() < 1e-9, "t = {}", err.t());
+}
+
 /// `y' = y²`, `y(0) = 1`: blows up at t = 1.
 struct BlowUp;
 
