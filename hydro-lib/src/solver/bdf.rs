@@ -51,7 +51,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::linear::{DenseLu, LinearSolver};
-use super::newton::{corrector, NewtonOutcome, NewtonSettings};
+use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
 use super::{wrms, Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
 
@@ -939,13 +939,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
     /// estimate of the last attempt (kept off the hot path: only failures
     /// name it).
     pub fn locate_worst(&mut self) {
-        let mut best = -1.0;
-        for (i, (dc, wi)) in self.dcor.iter().zip(&self.winv).enumerate() {
-            let a = (dc * wi).abs();
-            if a > best {
-                best = a;
-                self.worst = i;
-            }
+        if let Some(i) = largest_weighted(&self.dcor, &self.winv, 0, 1.0) {
+            self.worst = i;
         }
     }
 

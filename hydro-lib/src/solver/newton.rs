@@ -120,23 +120,29 @@ pub fn corrector<L: LinearSolver>(
             return NewtonOutcome::Converged(m + 1);
         }
         if m > 0 && norm > settings.div_ratio * old_norm {
-            *worst = largest_weighted(bs, winv, n_scaled, scaling);
+            *worst = largest_weighted(bs, winv, n_scaled, scaling).unwrap_or(0);
             return NewtonOutcome::Diverged(m + 1);
         }
         old_norm = norm;
     }
-    *worst = largest_weighted(b.as_slice(), winv, n_scaled, scaling);
+    *worst = largest_weighted(b.as_slice(), winv, n_scaled, scaling).unwrap_or(0);
     NewtonOutcome::Diverged(settings.max_iters)
 }
 
-/// Index of the largest `|δ_i·w_i|` (δ scaled in its first `n_scaled`).
-fn largest_weighted(delta: &[f64], winv: &[f64], n_scaled: usize, scaling: f64) -> usize {
-    let mut best = (-1.0, 0);
+/// Index of the first largest `|δ_i·w_i|` (δ scaled by `scaling` in its
+/// first `n_scaled`), `None` when no product is a number.
+pub(super) fn largest_weighted(
+    delta: &[f64],
+    winv: &[f64],
+    n_scaled: usize,
+    scaling: f64,
+) -> Option<usize> {
+    let mut best = (-1.0, None);
     for (i, (v, w)) in delta.iter().zip(winv).enumerate() {
         let s = if i < n_scaled { scaling } else { 1.0 };
         let a = (v * s * w).abs();
         if a > best.0 {
-            best = (a, i);
+            best = (a, Some(i));
         }
     }
     best.1
