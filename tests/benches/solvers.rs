@@ -10,7 +10,9 @@
 //! tolerances, e.g. `1e-6` or `1e-6,2e-6`), `VARIANT` (only this variant of
 //! Fig16: a hydro one or `diffsol`), `REF_RTOL` (tolerance of Fig16's
 //! reference run), `ERR_AT` (also print where each Fig16 run's largest
-//! error is: output instant and state). Without `VARIANT`, a ladder of hydro runs (four
+//! error is: output instant and state), `NEWTON_TOL` (the corrector
+//! tolerance of every hydro variant, for experiments), `MAX_ORDER` (their
+//! highest order). Without `VARIANT`, a ladder of hydro runs (four
 //! tolerances per decade) gives the comparison with diffsol at equal
 //! achieved error, the measure the wall-time aim is about. The measured
 //! runs go through `measured`, so that `valgrind --tool=callgrind
@@ -273,6 +275,12 @@ fn run_fig16() {
     // diffsol's (rtol, achieved error, wall ms), for the equal-error comparison
     #[cfg_attr(not(feature = "diffsol"), allow(unused_mut))]
     let mut peers: Vec<(f64, f64, f64)> = Vec::new();
+    let newton_tol_env = std::env::var("NEWTON_TOL")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok());
+    let max_order_env = std::env::var("MAX_ORDER")
+        .ok()
+        .and_then(|v| v.parse::<usize>().ok());
     for rtol in rtols() {
         for (name, method, newton_tol, stald) in variants {
             if let Ok(v) = std::env::var("VARIANT") {
@@ -282,7 +290,10 @@ fn run_fig16() {
             }
             let mut opts = fig16_opts(rtol, &ranges);
             opts.solver.method = method;
-            opts.solver.newton_tol = newton_tol;
+            opts.solver.newton_tol = newton_tol_env.unwrap_or(newton_tol);
+            if let Some(k) = max_order_env {
+                opts.solver.max_order = k;
+            }
             opts.solver.stability_limit_detection = stald;
             fig16_hydro(&model, name, rtol, &opts, &reference);
         }

@@ -116,11 +116,11 @@ fn compute_r(order: usize, factor: f64) -> Mat {
 
 /// Rescale the difference table `d` (rows of `nn`) of order `K` for a step
 /// size changed by `factor`: `D_new[i] = Σ_j (R·U)[j][i] D[j]` with
-/// `R = R(K, factor)` and `U = R(K, 1)`, using `tmp` (`(K+1)·nn`). The loop
-/// bounds over the orders are constants, so those loops unroll (the generic
-/// iterator loops were most of the cost of a step size change).
+/// `R = R(K, factor)` and `U = R(K, 1)`, in place. The loop bounds over the
+/// orders are constants, so those loops unroll (the generic iterator loops
+/// were most of the cost of a step size change).
 #[inline(always)]
-fn rescale<const K: usize>(d: &mut [f64], tmp: &mut [f64], nn: usize, factor: f64, u: &Mat) {
+fn rescale<const K: usize>(d: &mut [f64], nn: usize, factor: f64, u: &Mat) {
     // R(K, factor): R[0][j] = 1, R[i][j] = Π_{m≤i} (m - 1 - factor·j) / m
     let mut r = [[0.0; MAX_ORDER + 1]; MAX_ORDER + 1];
     for j in 0..=K {
@@ -142,21 +142,57 @@ fn rescale<const K: usize>(d: &mut [f64], tmp: &mut [f64], nn: usize, factor: f6
             ru[i][j] = s;
         }
     }
-    let (d, tmp) = (&mut d[..(K + 1) * nn], &mut tmp[..(K + 1) * nn]);
-    for i in 0..=K {
-        let row = &mut tmp[i * nn..(i + 1) * nn];
-        let c0 = ru[0][i];
-        for (a, b) in row.iter_mut().zip(&d[..nn]) {
-            *a = c0 * b;
+    // element by element: the K+1 differences of one unknown are loaded
+    // once and their combinations written back in place (no temporary
+    // table; the sums run over j in the same order as row by row, so the
+    // result is the same to the bit)
+    let d = &mut d[..(K + 1) * nn];
+    for e in 0..nn {
+        let mut col = [0.0; MAX_ORDER + 1];
+        for j in 0..=K {
+            col[j] = d[j * nn + e];
         }
-        for j in 1..=K {
-            let c = ru[j][i];
-            for (a, b) in row.iter_mut().zip(&d[j * nn..(j + 1) * nn]) {
-                *a += c * b;
+        for i in 0..=K {
+            let mut s = ru[0][i] * col[0];
+            for j in 1..=K {
+                s += ru[j][i] * col[j];
             }
+            d[i * nn + e] = s;
         }
     }
-    d.copy_from_slice(tmp);
+}
+
+/// The predictor `y_pred = Σ_{j≤K} D[j]`, `ψ = Σ_{1≤j≤K} g[j]·D[j]` and the
+/// reciprocal weights `1/(rtol·|D[0]| + atol)`, element by element (the K
+/// differences of one unknown in registers; the sums run over j in order).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn predict<const K: usize>(
+    d: &[f64],
+    nn: usize,
+    g: &[f64; MAX_ORDER + 1],
+    rtol: &[f64],
+    atol: &[f64],
+    y_pred: &mut [f64],
+    psi: &mut [f64],
+    winv: &mut [f64],
+) {
+    let d = &d[..(K + 1) * nn];
+    let (rtol, atol) = (&rtol[..nn], &atol[..nn]);
+    let (y_pred, psi, winv) = (&mut y_pred[..nn], &mut psi[..nn], &mut winv[..nn]);
+    for e in 0..nn {
+        let d0 = d[e];
+        let mut y = d0;
+        let mut s = 0.0;
+        for j in 1..=K {
+            let v = d[j * nn + e];
+            y += v;
+            s += g[j] * v;
+        }
+        y_pred[e] = y;
+        psi[e] = s;
+        winv[e] = 1.0 / (rtol[e] * d0.abs() + atol[e]);
+    }
 }
 
 /// Why a step attempt was abandoned (for the error message).
@@ -196,7 +232,6 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     /// order for the next step
     pub order: usize,
     d: Vec<f64>,
-    dtmp: Vec<f64>,
     n_equal: usize,
     /// the mode vector (owned by the solver, read by the model)
     pub modes: Vec<bool>,
@@ -331,7 +366,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             h: 0.0,
             order: 1,
             d: vec![0.0; ROWS * nn],
-            dtmp: vec![0.0; (MAX_ORDER + 1) * nn],
             n_equal: 0,
             modes: vec![false; model.n_zero_crossings()],
             jac: DMatrix::zeros(nn, nn),
@@ -591,14 +625,14 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         let k = self.order.min(MAX_ORDER);
         let nn = self.nn;
-        let (u, d, tmp) = (&self.u_tables[k], &mut self.d[..], &mut self.dtmp[..]);
+        let (u, d) = (&self.u_tables[k], &mut self.d[..]);
         match k {
             0 => {}
-            1 => rescale::<1>(d, tmp, nn, factor, u),
-            2 => rescale::<2>(d, tmp, nn, factor, u),
-            3 => rescale::<3>(d, tmp, nn, factor, u),
-            4 => rescale::<4>(d, tmp, nn, factor, u),
-            _ => rescale::<5>(d, tmp, nn, factor, u),
+            1 => rescale::<1>(d, nn, factor, u),
+            2 => rescale::<2>(d, nn, factor, u),
+            3 => rescale::<3>(d, nn, factor, u),
+            4 => rescale::<4>(d, nn, factor, u),
+            _ => rescale::<5>(d, nn, factor, u),
         }
     }
 
@@ -703,25 +737,15 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 g[j] = self.gamma[j] * inv_alpha;
             }
             {
-                let (d0, rest) = self.d.split_at(nn);
-                for ((((yp, ps), wi), (rt, at)), d) in self
-                    .y_pred
-                    .iter_mut()
-                    .zip(self.psi.iter_mut())
-                    .zip(self.winv.iter_mut())
-                    .zip(self.rtol.iter().zip(&self.atol))
-                    .zip(d0)
-                {
-                    *yp = *d;
-                    *ps = 0.0;
-                    *wi = 1.0 / (rt * d.abs() + at);
-                }
-                for (j, dj) in rest.chunks_exact(nn.max(1)).take(k).enumerate() {
-                    let gj = g[j + 1];
-                    for ((yp, ps), v) in self.y_pred.iter_mut().zip(self.psi.iter_mut()).zip(dj) {
-                        *yp += v;
-                        *ps += gj * v;
-                    }
+                let d = &self.d[..];
+                let (yp, ps, wi) = (&mut self.y_pred[..], &mut self.psi[..], &mut self.winv[..]);
+                let (rt, at) = (&self.rtol[..], &self.atol[..]);
+                match k {
+                    1 => predict::<1>(d, nn, &g, rt, at, yp, ps, wi),
+                    2 => predict::<2>(d, nn, &g, rt, at, yp, ps, wi),
+                    3 => predict::<3>(d, nn, &g, rt, at, yp, ps, wi),
+                    4 => predict::<4>(d, nn, &g, rt, at, yp, ps, wi),
+                    _ => predict::<5>(d, nn, &g, rt, at, yp, ps, wi),
                 }
             }
             let c = h / self.alpha[k];
