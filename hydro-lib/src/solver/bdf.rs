@@ -18,7 +18,8 @@
 //!
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
-//! steps at constant step, an order increase only for a clearly longer
+//! steps at constant step, the new step size from the largest error
+//! estimate of the last `k + 1` steps at that step (not the last one alone), an order increase only for a clearly longer
 //! step (the higher order's estimate counts double), step reduction by at
 //! least 0.2 after an error test failure, at most 0.5 after two, and after
 //! three a restart at order 1 with the derivative reloaded from `f` (as
@@ -264,7 +265,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     pub h_used: f64,
     /// order of the last accepted step
     pub k_used: usize,
-    last_err_norm: f64,
+    /// error estimates of the last accepted steps, newest first
+    err_hist: [f64; MAX_ORDER + 1],
     last_iters: usize,
     /// the unknown with the largest weighted error or correction of the
     /// last failed attempt (see [`Bdf::locate_worst`])
@@ -398,7 +400,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             t_old: 0.0,
             h_used: 0.0,
             k_used: 1,
-            last_err_norm: 0.0,
+            err_hist: [0.0; MAX_ORDER + 1],
             last_iters: 1,
             worst: 0,
             accept_all: false,
@@ -920,7 +922,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             self.t = t_new;
             self.h_used = h;
             self.k_used = k;
-            self.last_err_norm = err_norm;
+            self.err_hist.copy_within(0..MAX_ORDER, 1);
+            self.err_hist[0] = err_norm;
             self.last_iters = iters;
             self.stats.steps += 1;
             self.stats.order_steps[k - 1] += 1;
@@ -1150,7 +1153,15 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             }
         };
         let f_m = if k > 1 { fac(err_m, k - 1) } else { 0.0 };
-        let f_0 = fac(self.last_err_norm, k);
+        // the current order's estimate: the largest of the last k+1 steps
+        // at this step size, not the last one alone (near a lightly damped
+        // mode the estimates scatter from step to step, and one low value
+        // would grow the step into a run of rejections)
+        let recent = self.n_equal.clamp(1, k + 1);
+        let err_0 = self.err_hist[..recent]
+            .iter()
+            .fold(0.0, |a: f64, &b| a.max(b));
+        let f_0 = fac(err_0, k);
         let f_p = if k < cap {
             fac(ORDER_UP_BIAS * err_p, k + 1)
         } else {
