@@ -62,44 +62,18 @@ impl LinearSolver for DenseLu {
         self.inv_diag.resize(n, 0.0);
         self.lu.copy_from_slice(a.as_slice());
         self.ok = false;
-        let lu = &mut self.lu;
-        for k in 0..n {
-            // pivot search in column k
-            let colk = &lu[k * n..(k + 1) * n];
-            let mut p = k;
-            let mut best = colk[k].abs();
-            for (i, v) in colk.iter().enumerate().skip(k + 1) {
-                let v = v.abs();
-                if v > best {
-                    best = v;
-                    p = i;
+        let (lu, inv, piv) = (&mut self.lu[..], &mut self.inv_diag[..], &mut self.piv[..]);
+        // as for the solve: a copy of the kernel per small size, whose
+        // constant loop bounds the compiler unrolls
+        macro_rules! fixed {
+            ($($k:literal)*) => {
+                match n {
+                    $($k => factor_fixed::<$k>(lu, inv, piv),)*
+                    _ => factor_core(n, lu, inv, piv),
                 }
-            }
-            if best == 0.0 || !best.is_finite() {
-                return Err(k);
-            }
-            self.piv[k] = p;
-            if p != k {
-                for j in 0..n {
-                    lu.swap(k + j * n, p + j * n);
-                }
-            }
-            let inv = 1.0 / lu[k + k * n];
-            self.inv_diag[k] = inv;
-            for v in &mut lu[k * n + k + 1..(k + 1) * n] {
-                *v *= inv;
-            }
-            let (left, right) = lu.split_at_mut((k + 1) * n);
-            let colk = &left[k * n + k + 1..];
-            for colj in right.chunks_exact_mut(n) {
-                let akj = colj[k];
-                if akj != 0.0 {
-                    for (c, l) in colj[k + 1..].iter_mut().zip(colk) {
-                        *c -= l * akj;
-                    }
-                }
-            }
+            };
         }
+        fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)?;
         self.ok = true;
         Ok(())
     }
@@ -128,6 +102,67 @@ impl LinearSolver for DenseLu {
         }
         fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
     }
+}
+
+/// [`factor_core`] for `n = N`.
+fn factor_fixed<const N: usize>(
+    lu: &mut [f64],
+    inv_diag: &mut [f64],
+    piv: &mut [usize],
+) -> Result<(), usize> {
+    factor_core(N, lu, inv_diag, piv)
+}
+
+/// In-place LU with partial pivoting of the column-major `n × n` matrix in
+/// `lu`: unit lower L below the diagonal, U on and above it, the
+/// reciprocals of U's diagonal in `inv_diag`, the row interchanges in
+/// `piv`. `Err(k)` when no usable pivot is left in column `k`.
+#[inline(always)]
+fn factor_core(
+    n: usize,
+    lu: &mut [f64],
+    inv_diag: &mut [f64],
+    piv: &mut [usize],
+) -> Result<(), usize> {
+    let (lu, inv_diag, piv) = (&mut lu[..n * n], &mut inv_diag[..n], &mut piv[..n]);
+    for k in 0..n {
+        // pivot search in column k
+        let colk = &lu[k * n..(k + 1) * n];
+        let mut p = k;
+        let mut best = colk[k].abs();
+        for (i, v) in colk.iter().enumerate().skip(k + 1) {
+            let v = v.abs();
+            if v > best {
+                best = v;
+                p = i;
+            }
+        }
+        if best == 0.0 || !best.is_finite() {
+            return Err(k);
+        }
+        piv[k] = p;
+        if p != k {
+            for j in 0..n {
+                lu.swap(k + j * n, p + j * n);
+            }
+        }
+        let inv = 1.0 / lu[k + k * n];
+        inv_diag[k] = inv;
+        for v in &mut lu[k * n + k + 1..(k + 1) * n] {
+            *v *= inv;
+        }
+        let (left, right) = lu.split_at_mut((k + 1) * n);
+        let colk = &left[k * n + k + 1..];
+        for colj in right.chunks_exact_mut(n) {
+            let akj = colj[k];
+            if akj != 0.0 {
+                for (c, l) in colj[k + 1..].iter_mut().zip(colk) {
+                    *c -= l * akj;
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `b ← A⁻¹ b` from the factors of [`DenseLu`], for `n = N`.
