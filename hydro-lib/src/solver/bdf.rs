@@ -19,22 +19,31 @@
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
 //! steps at constant step, the new step size from the largest error
-//! estimate of the last `k + 1` steps at that step (not the last one alone), an order increase only for a clearly longer
-//! step (the higher order's estimate counts double), step reduction by at
-//! least 0.2 after an error test failure, at most 0.5 after two, and after
-//! three a restart at order 1 with the derivative reloaded from `f` (as
-//! CVODE); a convergence failure first re-evaluates a stale Jacobian, then
-//! quarters the step; non-finite values count as convergence failures.
+//! estimate of the last `k + 1` steps at that step (not the last one
+//! alone), an order increase only for a clearly longer step (the higher
+//! order's estimate counts double) and taken back if the first step at the
+//! new order fails the error test, step reduction by at least 0.2 after an
+//! error test failure, at most 0.5 after two, and after three a restart at
+//! order 1 with the derivative reloaded from `f` (as CVODE); a convergence
+//! failure first re-evaluates a stale Jacobian, then quarters the step;
+//! non-finite values count as convergence failures.
 //!
-//! Two findings on the lifting system (the paper's Fig16, with a lightly
-//! damped 3 kHz spool mode, see the solver benchmark):
+//! Findings on the lifting system (the paper's Fig16, with a lightly
+//! damped spool mode near 1 kHz, λ ≈ −1.2e3 ± 7.4e3i s⁻¹, see the solver
+//! benchmark):
 //! * the Newton tolerance matters more than anything else: with CVODE's
 //!   loose 0.1–0.2 (in units of the error tolerance) the corrector's
 //!   residual keeps exciting the spool mode, the high orders (not A-stable
 //!   near the imaginary axis) then fail the error test over and over; at
 //!   0.02 (the default) the same run needs about 35 % fewer steps and
 //!   reaches a smaller error, for a few more f evaluations;
-//! * NDF (the default) needs fewer steps than BDF at equal error there.
+//! * NDF (the default) needs fewer steps than BDF at equal error there;
+//! * at tight tolerances the step settles where `hλ ≈ −0.2 ± 1.3i`, outside
+//!   the stability regions of orders 4–5 and at the edge of NDF3's: the
+//!   mode is not in the exact solution but lives on, barely damped, in the
+//!   numerical one, and the error estimates scatter by a factor of ten or
+//!   more from one step to the next, hence the step size from the largest
+//!   of the last `k + 1` estimates.
 //!
 //! Stability limit detection (`stability_limit_detection`, off by default)
 //! follows Hindmarsh's STALD (CVODE's `cvSLdet`, first case only): at
@@ -265,6 +274,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     pub h_used: f64,
     /// order of the last accepted step
     pub k_used: usize,
+    /// the order was raised for the current step
+    raised: bool,
     /// error estimates of the last accepted steps, newest first
     err_hist: [f64; MAX_ORDER + 1],
     last_iters: usize,
@@ -401,6 +412,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             h_used: 0.0,
             k_used: 1,
             err_hist: [0.0; MAX_ORDER + 1],
+            raised: false,
             last_iters: 1,
             worst: 0,
             accept_all: false,
@@ -879,6 +891,12 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 if failures >= self.max_failures {
                     return Err(self.fail_error(last_failure, t_new, failures));
                 }
+                if self.raised && k > 1 {
+                    // the first step at a raised order failed: back to the
+                    // order that was working (its differences are all there)
+                    self.order = k - 1;
+                    self.raised = false;
+                }
                 let mut factor = if err_norm.is_finite() {
                     (0.9 * err_norm.powf(-1.0 / (k as f64 + 1.0))).max(MIN_FACTOR)
                 } else {
@@ -922,6 +940,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             self.t = t_new;
             self.h_used = h;
             self.k_used = k;
+            self.raised = false;
             self.err_hist.copy_within(0..MAX_ORDER, 1);
             self.err_hist[0] = err_norm;
             self.last_iters = iters;
@@ -1186,6 +1205,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             return;
         }
         self.order = (k as i32 + delta) as usize;
+        self.raised = delta == 1;
         let new_h = (self.h * factor).min(self.max_step);
         let factor = new_h / self.h;
         self.change_d(factor);
