@@ -18,9 +18,9 @@
 //!
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
-//! steps at constant step, the new step size from the largest error
-//! estimate of the last `k + 1` steps at that step (not the last one
-//! alone), an order increase only for a clearly longer step (the higher
+//! steps at constant step, the new step size and a lower order judged by
+//! the largest error estimates of the last `k + 1` steps at that step (not
+//! the last one alone), an order increase only for a clearly longer step (the higher
 //! order's estimate counts double) and taken back if the first step at the
 //! new order fails the error test, step reduction by at least 0.2 after an
 //! error test failure, at most 0.5 after two, and after three a restart at
@@ -42,8 +42,8 @@
 //!   the stability regions of orders 4–5 and at the edge of NDF3's: the
 //!   mode is not in the exact solution but lives on, barely damped, in the
 //!   numerical one, and the error estimates scatter by a factor of ten or
-//!   more from one step to the next, hence the step size from the largest
-//!   of the last `k + 1` estimates.
+//!   more from one step to the next, hence the step size and the order
+//!   decrease from the largest of the last `k + 1` estimates.
 //!
 //! Stability limit detection (`stability_limit_detection`, off by default)
 //! follows Hindmarsh's STALD (CVODE's `cvSLdet`, first case only): at
@@ -278,6 +278,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     raised: bool,
     /// error estimates of the last accepted steps, newest first
     err_hist: [f64; MAX_ORDER + 1],
+    /// the same for one order less
+    err_hist_m: [f64; MAX_ORDER + 1],
     last_iters: usize,
     /// the unknown with the largest weighted error or correction of the
     /// last failed attempt (see [`Bdf::locate_worst`])
@@ -412,6 +414,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             h_used: 0.0,
             k_used: 1,
             err_hist: [0.0; MAX_ORDER + 1],
+            err_hist_m: [0.0; MAX_ORDER + 1],
             raised: false,
             last_iters: 1,
             worst: 0,
@@ -1132,12 +1135,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         let safety = 0.9 * (2.0 * self.newton.max_iters as f64 + 1.0)
             / (2.0 * self.newton.max_iters as f64 + self.last_iters as f64);
-        if self.n_equal < k + 1 && k <= self.order_cap {
-            return;
-        }
-        for i in 0..nn {
-            self.winv[i] = 1.0 / (self.rtol[i] * self.d[i].abs() + self.atol[i]);
-        }
+        // the norms use the weights of the step's start (those of its
+        // error test)
         let norm_of = |this: &Self, row: usize, ec: f64| -> f64 {
             let r = &this.d[row * nn..(row + 1) * nn];
             let mut s = 0.0;
@@ -1151,11 +1150,24 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 (s / nn as f64).sqrt()
             }
         };
-        let err_m = if k > 1 {
+        // the estimate of order k-1 after every step, so that the decision
+        // takes the largest of the steps at this step size, as for the
+        // current order: a lower order is chosen only if it would have
+        // passed all of them (one low value among scattered ones made the
+        // order drop and climb again)
+        let e_m = if k > 1 {
             norm_of(self, k, self.err_const[k - 1])
         } else {
             f64::INFINITY
         };
+        self.err_hist_m.copy_within(0..MAX_ORDER, 1);
+        self.err_hist_m[0] = e_m;
+        if self.n_equal < k + 1 && k <= self.order_cap {
+            return;
+        }
+        let recent = self.n_equal.clamp(1, k + 1);
+        let largest = |h: &[f64]| h[..recent].iter().fold(0.0, |a: f64, &b| a.max(b));
+        let err_m = largest(&self.err_hist_m);
         let cap = self.order_cap.min(self.max_order);
         let err_p = if k < cap {
             norm_of(self, k + 2, self.err_const[k + 1])
@@ -1176,11 +1188,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         // at this step size, not the last one alone (near a lightly damped
         // mode the estimates scatter from step to step, and one low value
         // would grow the step into a run of rejections)
-        let recent = self.n_equal.clamp(1, k + 1);
-        let err_0 = self.err_hist[..recent]
-            .iter()
-            .fold(0.0, |a: f64, &b| a.max(b));
-        let f_0 = fac(err_0, k);
+        let f_0 = fac(largest(&self.err_hist), k);
         let f_p = if k < cap {
             fac(ORDER_UP_BIAS * err_p, k + 1)
         } else {
