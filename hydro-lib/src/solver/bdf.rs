@@ -274,8 +274,6 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     pub h_used: f64,
     /// order of the last accepted step
     pub k_used: usize,
-    /// the order was raised for the current step
-    raised: bool,
     /// error estimates of the last accepted steps, newest first
     err_hist: [f64; MAX_ORDER + 1],
     /// the same for one order less
@@ -415,7 +413,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             k_used: 1,
             err_hist: [0.0; MAX_ORDER + 1],
             err_hist_m: [0.0; MAX_ORDER + 1],
-            raised: false,
             last_iters: 1,
             worst: 0,
             accept_all: false,
@@ -894,11 +891,10 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 if failures >= self.max_failures {
                     return Err(self.fail_error(last_failure, t_new, failures));
                 }
-                if self.raised && k > 1 {
+                if k > self.k_used {
                     // the first step at a raised order failed: back to the
                     // order that was working (its differences are all there)
-                    self.order = k - 1;
-                    self.raised = false;
+                    self.order = self.k_used;
                 }
                 let mut factor = if err_norm.is_finite() {
                     (0.9 * err_norm.powf(-1.0 / (k as f64 + 1.0))).max(MIN_FACTOR)
@@ -943,7 +939,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             self.t = t_new;
             self.h_used = h;
             self.k_used = k;
-            self.raised = false;
             self.err_hist.copy_within(0..MAX_ORDER, 1);
             self.err_hist[0] = err_norm;
             self.last_iters = iters;
@@ -1213,7 +1208,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             return;
         }
         self.order = (k as i32 + delta) as usize;
-        self.raised = delta == 1;
         let new_h = (self.h * factor).min(self.max_step);
         let factor = new_h / self.h;
         self.change_d(factor);
