@@ -15,7 +15,10 @@
 //! times measured by that binary, for the code as `hydro_model!` emits it
 //! (functions of at most `codegen::PART_SIZE` instructions, or
 //! `HYD_BENCH_PART_SIZE`) and as one function per entry point, in the same
-//! run.
+//! run. Each crate's `main` simulates its model briefly, as a user crate
+//! does, so that every entry point the solver calls is compiled.
+//! `HYD_BENCH_RUSTC=parts` builds only the split form, and
+//! `HYD_BENCH_RUSTC_REPS=r` keeps the fastest of r builds of each crate.
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -275,16 +278,38 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
     let root = root.canonicalize().unwrap_or(root);
     let work = std::env::temp_dir().join(format!("hydro-rustc-bench-{}", std::process::id()));
     let target = work.join("target");
+    // `HYD_BENCH_RUSTC=parts` skips the one-function builds;
+    // `HYD_BENCH_RUSTC_REPS=r` builds each crate r times (rewriting its
+    // main.rs in between) and keeps the fastest, against a noisy machine.
+    let parts_only = std::env::var("HYD_BENCH_RUSTC").is_ok_and(|v| v == "parts");
+    let reps: usize = std::env::var("HYD_BENCH_RUSTC_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1)
+        .max(1);
     let build = |dir: &std::path::Path| -> Option<f64> {
-        let t = Instant::now();
-        let ok = std::process::Command::new("cargo")
-            .args(["build", "--release", "--quiet"])
-            .env("CARGO_TARGET_DIR", &target)
-            .current_dir(dir)
-            .status()
-            .ok()?
-            .success();
-        ok.then(|| t.elapsed().as_secs_f64())
+        let mut best = f64::INFINITY;
+        for rep in 0..reps {
+            if rep > 0 {
+                // a new modification time: cargo rebuilds the crate alone
+                let main = dir.join("src/main.rs");
+                let text = std::fs::read(&main).ok()?;
+                std::fs::write(&main, text).ok()?;
+            }
+            let t = Instant::now();
+            let ok = std::process::Command::new("cargo")
+                .args(["build", "--release", "--quiet"])
+                .env("CARGO_TARGET_DIR", &target)
+                .current_dir(dir)
+                .status()
+                .ok()?
+                .success();
+            if !ok {
+                return None;
+            }
+            best = best.min(t.elapsed().as_secs_f64());
+        }
+        Some(best)
     };
     let make = |name: &str, code: &str| -> std::path::PathBuf {
         let dir = work.join(name.to_lowercase());
@@ -298,7 +323,7 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
             ),
         );
         let main = format!(
-            "{code}\nfn main() {{\n    use hydro::Model;\n    let m = Bench::default();\n    let (n, na) = (m.n_states(), m.n_algebraic());\n    let mut x = vec![0.0; n];\n    let mut z = vec![0.0; na];\n    m.start(&mut x, &mut z);\n    for (i, v) in x.iter_mut().enumerate() {{ *v += 1e-3 * (i as f64 + 1.0); }}\n    let mut modes = vec![false; m.n_zero_crossings()];\n    m.initial_modes(0.1, &x, &z, &mut modes);\n    let (mut dx, mut res) = (vec![0.0; n], vec![0.0; na]);\n    let mut jac = vec![0.0; (n + na) * (n + na)];\n    let calls = 20000;\n    let mut best_f = f64::INFINITY;\n    let mut best_j = f64::INFINITY;\n    for _ in 0..5 {{\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.eval(0.1, std::hint::black_box(&x), &z, &modes, &mut dx, &mut res); std::hint::black_box(&dx); }}\n        best_f = best_f.min(t.elapsed().as_secs_f64() / calls as f64);\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.jacobian_dense(0.1, std::hint::black_box(&x), &z, &modes, &mut jac); std::hint::black_box(&jac); }}\n        best_j = best_j.min(t.elapsed().as_secs_f64() / calls as f64);\n    }}\n    println!(\"{{}} {{}}\", best_f, best_j);\n}}\n"
+            "{code}\nfn main() {{\n    use hydro::Model;\n    let m = Bench::default();\n    let (n, na) = (m.n_states(), m.n_algebraic());\n    let mut x = vec![0.0; n];\n    let mut z = vec![0.0; na];\n    m.start(&mut x, &mut z);\n    for (i, v) in x.iter_mut().enumerate() {{ *v += 1e-3 * (i as f64 + 1.0); }}\n    let mut modes = vec![false; m.n_zero_crossings()];\n    m.initial_modes(0.1, &x, &z, &mut modes);\n    let (mut dx, mut res) = (vec![0.0; n], vec![0.0; na]);\n    let mut jac = vec![0.0; (n + na) * (n + na)];\n    let calls = 20000;\n    let mut best_f = f64::INFINITY;\n    let mut best_j = f64::INFINITY;\n    for _ in 0..5 {{\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.eval(0.1, std::hint::black_box(&x), &z, &modes, &mut dx, &mut res); std::hint::black_box(&dx); }}\n        best_f = best_f.min(t.elapsed().as_secs_f64() / calls as f64);\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.jacobian_dense(0.1, std::hint::black_box(&x), &z, &modes, &mut jac); std::hint::black_box(&jac); }}\n        best_j = best_j.min(t.elapsed().as_secs_f64() / calls as f64);\n    }}\n    println!(\"{{}} {{}}\", best_f, best_j);\n    // as a user crate does: the solver drives every entry point, so all of\n    // them are compiled (a main that only timed f and the Jacobian let rustc\n    // drop the outputs, the zero crossings and the initialization)\n    let opts = hydro::SimulationOptions {{ t_end: 1e-4, ..Default::default() }};\n    let steps = match hydro::simulate(&m, &opts) {{ Ok(r) => r.stats.steps, Err((_, r)) => r.stats.steps }};\n    std::hint::black_box(steps);\n}}\n"
         );
         let _ = std::fs::write(dir.join("src/main.rs"), main);
         dir
@@ -331,37 +356,55 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
          {part_size} instructions against one function per entry point, and the native binaries:"
     );
     println!(
-        "  {:<10} {:>7} {:>10} {:>10} {:>7} {:>8} {:>9} {:>9} {:>9} {:>9}",
+        "  {:<10} {:>7} {:>10} {:>10} {:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9}",
         "model",
         "ops",
         "rustc prt",
         "rustc one",
         "ratio",
         "us/op",
+        "marginal",
         "f prt",
         "f one",
         "jac prt",
         "jac one"
     );
+    // The marginal cost (extra time over extra instructions against the
+    // model before it in the list) is the figure to read for linearity: the
+    // total per instruction also carries the fixed cost of the crate (the
+    // solver monomorphized for the model, the link).
+    let mut prev: Option<(usize, f64)> = None;
     for g in generated {
         let split = format!("{}-parts", g.name);
         let one = format!("{}-one", g.name);
-        let (Some(t_split), Some(t_one)) =
-            (build(&make(&split, &g.parts)), build(&make(&one, &g.whole)))
-        else {
+        let t_split = build(&make(&split, &g.parts));
+        let t_one = if parts_only {
+            Some(f64::NAN)
+        } else {
+            build(&make(&one, &g.whole))
+        };
+        let (Some(t_split), Some(t_one)) = (t_split, t_one) else {
             println!("  {:<10} build failed", g.name);
             continue;
         };
         let (f_s, j_s) = run(&split);
         let (f_o, j_o) = run(&one);
+        let marginal = match prev {
+            Some((ops, t)) if g.ops > ops => {
+                format!("{:.1}", (t_split - t) * 1e6 / (g.ops - ops) as f64)
+            }
+            _ => "-".to_string(),
+        };
+        prev = Some((g.ops, t_split));
         println!(
-            "  {:<10} {:>7} {:>8.2} s {:>8.2} s {:>7.2} {:>8.1} {:>6.3} us {:>6.3} us {:>6.3} us {:>6.3} us   (interpreted: f {:.3} us, jac {:.3} us)",
+            "  {:<10} {:>7} {:>8.2} s {:>8.2} s {:>7.2} {:>8.1} {:>8} {:>6.3} us {:>6.3} us {:>6.3} us {:>6.3} us   (interpreted: f {:.3} us, jac {:.3} us)",
             g.name,
             g.ops,
             t_split,
             t_one,
             t_split / t_one,
             t_split * 1e6 / g.ops as f64,
+            marginal,
             f_s * 1e6,
             f_o * 1e6,
             j_s * 1e6,
