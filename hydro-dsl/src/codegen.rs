@@ -857,11 +857,15 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             };
 
 
-            /// Set a parameter by its full name; derived parameters follow.
+            /// Set a parameter by its full name; derived parameters follow. A
+            /// `final` parameter is refused.
             pub fn set(&mut self, name: &str, value: f64) -> Result<(), ::hydro::model::ParameterError> {
                 let Some(i) = Self::PARAMETER_NAMES.iter().position(|n| *n == name) else {
                     return Err(::hydro::model::ParameterError::Unknown(name.to_string()));
                 };
+                if Self::FINAL[i] {
+                    return Err(::hydro::model::ParameterError::Final(name.to_string()));
+                }
                 if !value.is_finite() {
                     return Err(::hydro::model::ParameterError::NotFinite { name: name.to_string(), value });
                 }

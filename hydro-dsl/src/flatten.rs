@@ -180,15 +180,32 @@ impl Mod {
         let mut out = Mod::default();
         for (n, m) in &self.args {
             if n == name {
-                out = merge_mod(out, m.clone());
+                // (the same element modified twice at one level: the last
+                // one wins; not a final violation)
+                out = merge_mod(out, m.clone(), None, &mut Vec::new());
             }
         }
         out
     }
 }
 
-/// `outer` overrides `inner` (the modification written further out wins).
-fn merge_mod(outer: Mod, inner: Mod) -> Mod {
+/// `outer` overrides `inner` (the modification written further out wins),
+/// except where `inner` is `final`: then the outer modification is an error
+/// (pushed to `errs`, naming the element `name` where it is known) and the
+/// final one stays.
+fn merge_mod(outer: Mod, inner: Mod, name: Option<&str>, errs: &mut Vec<Diagnostic>) -> Mod {
+    if inner.final_ && (outer.binding.is_some() || !outer.args.is_empty()) {
+        let what = name.map_or("this element".to_string(), |n| format!("`{n}`"));
+        errs.push(
+            Diagnostic::error(
+                format!("{what} is final and cannot be modified"),
+                outer.span,
+                "modified here",
+            )
+            .with_label(inner.span, "made final here"),
+        );
+        return inner;
+    }
     let mut m = inner;
     if outer.binding.is_some() {
         m.binding = outer.binding;
@@ -198,7 +215,8 @@ fn merge_mod(outer: Mod, inner: Mod) -> Mod {
     for (n, om) in outer.args {
         if let Some(pos) = m.args.iter().position(|(k, _)| *k == n) {
             let im = m.args.remove(pos).1;
-            m.args.push((n, merge_mod(om, im)));
+            let merged = merge_mod(om, im, Some(&n), errs);
+            m.args.push((n, merged));
         } else {
             m.args.push((n, om));
         }
@@ -292,7 +310,7 @@ impl<'a> Flattener<'a> {
                     .as_ref()
                     .map(|cm| Mod::from_class_mod(cm, &scope))
                     .unwrap_or_default();
-                let merged = merge_mod(m.clone(), own);
+                let merged = merge_mod(m.clone(), own, None, &mut self.diags);
                 let mut pre = *pre;
                 if causality.is_some() {
                     pre.causality = *causality;
@@ -392,7 +410,7 @@ impl<'a> Flattener<'a> {
                                     .as_ref()
                                     .map(|cm| Mod::from_class_mod(cm, scope))
                                     .unwrap_or_default();
-                                let merged = merge_mod(m.clone(), own);
+                                let merged = merge_mod(m.clone(), own, None, &mut self.diags);
                                 let binfo = lib.class(b);
                                 match &binfo.def.body {
                                     ClassBody::Long { sections, .. } => {
@@ -513,7 +531,7 @@ impl<'a> Flattener<'a> {
                     .with_label(d.name.span, "declared final here"),
                 );
             }
-            let merged = merge_mod(outer_mod, own);
+            let merged = merge_mod(outer_mod, own, Some(&d.name.name), &mut self.diags);
             let path = join(&scope.path, &d.name.name);
             let tname = c.type_name.dotted();
             let cpre = pre;

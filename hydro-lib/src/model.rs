@@ -343,9 +343,14 @@ pub enum ParameterError {
         /// the rejected value
         value: f64,
     },
+    /// The parameter is `final` in the model: its value is part of the
+    /// model's definition, not a setting.
+    #[error("parameter `{0}` is final and cannot be set")]
+    Final(String),
 }
 
-/// Set the parameter called `name` to `value`.
+/// Set the parameter called `name` to `value` (not a `final` one, nor a
+/// non-finite value).
 pub fn set_parameter_by_name<M: Model + ?Sized>(
     model: &mut M,
     name: &str,
@@ -354,6 +359,9 @@ pub fn set_parameter_by_name<M: Model + ?Sized>(
     let i = model
         .parameter_index(name)
         .ok_or_else(|| ParameterError::Unknown(name.to_string()))?;
+    if model.parameter_is_final(i) {
+        return Err(ParameterError::Final(name.to_string()));
+    }
     if !value.is_finite() {
         return Err(ParameterError::NotFinite {
             name: name.to_string(),

@@ -144,6 +144,23 @@ fn native_parameters_are_named_and_derived_ones_follow() {
     assert!((x[ix] + 60e3 / 1e8).abs() < 1e-15);
     assert!(m.set("no_such", 1.0).is_err());
     assert!(m.set("F_A", f64::NAN).is_err());
+    // A final parameter (the piston area, fixed by the diameter) is part
+    // of the model, not a setting: refused natively and interpreted, and
+    // left as it was.
+    let isc = m.parameter_index("cylA.Sc").expect("final parameter");
+    assert!(m.parameter_is_final(isc));
+    let sc = m.parameter(isc);
+    assert!(matches!(
+        m.set("cylA.Sc", 1.0),
+        Err(hydro::model::ParameterError::Final(_))
+    ));
+    assert_eq!(m.parameter(isc), sc);
+    let mut interp = interpreted("LiftingSystem");
+    assert!(matches!(
+        hydro::model::set_parameter_by_name(&mut interp, "cylA.Sc", 1.0),
+        Err(hydro::model::ParameterError::Final(_))
+    ));
+    assert_eq!(interp.parameter(isc), sc);
 }
 
 mod rigs {
