@@ -1,6 +1,7 @@
 //! Generates Fig16's native code split into parts of a few dozen
 //! instructions (`hydro_model!` splits only large models), so that
-//! `tests/backends.rs` can check the split code against the interpreter.
+//! `tests/backends.rs` can check the split code against the interpreter;
+//! and puts `userlib/` on the library path of this crate's `hydro_model!`.
 
 use std::path::PathBuf;
 
@@ -11,6 +12,16 @@ fn main() {
     let models = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models");
     println!("cargo:rerun-if-changed={}", models.display());
     println!("cargo:rerun-if-changed=build.rs");
+    // A user library directory on the library path of this crate's
+    // `hydro_model!` calls (tests/user_library.rs), as a user would set
+    // `HYDRO_PATH`. Absolute: cargo also sets the variable when it runs the
+    // tests, and the trybuild ones build other crates with it.
+    let userlib = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("userlib");
+    println!(
+        "cargo:rustc-env={}={}",
+        Library::PATH_VAR,
+        userlib.display()
+    );
     let mut lib = Library::new();
     lib.load(&Library::builtin_dir());
     let tape = flatten::flatten(&lib, "Fig16")

@@ -73,24 +73,80 @@ impl Library {
     }
 
     /// The built-in library plus the user's `file` (named `name` in
-    /// messages), unless the file is part of the built-in library already.
-    /// What the command line and `hydro_model!` load for one model file.
+    /// messages), unless the file is part of the built-in library already:
+    /// [`Library::for_file_on`] without user library directories.
     pub fn for_file(file: &Path, name: &str) -> Library {
+        Library::for_file_on(file, name, &[])
+    }
+
+    /// The built-in library, then the user's library directories `dirs` in
+    /// order (see [`Library::path_from_env`]), plus the user's `file` (named
+    /// `name` in messages) unless it lies in one of them. A directory that
+    /// does not exist is a diagnostic of the library, not silence. What the
+    /// command line and `hydro_model!` load for one model file.
+    pub fn for_file_on(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
         let builtin = Library::builtin_dir();
         let mut lib = Library::new();
         lib.load(&builtin);
-        let inside = match (file.canonicalize(), builtin.canonicalize()) {
-            (Ok(f), Ok(b)) => f.starts_with(b),
-            _ => false,
-        };
+        let mut roots = vec![builtin];
+        for d in dirs {
+            lib.load_library_dir(d);
+            roots.push(d.clone());
+        }
+        let inside = file.canonicalize().is_ok_and(|f| {
+            roots
+                .iter()
+                .filter_map(|r| r.canonicalize().ok())
+                .any(|r| f.starts_with(r))
+        });
         if !inside {
             lib.load_file_named(file, name);
         }
         lib
     }
 
-    /// A library holding the built-in library and, in order, the given
-    /// directories and files (later entries may not redefine earlier classes).
+    /// The name of the environment variable that lists the user's library
+    /// directories, as `MODELICAPATH` does for Modelica tools.
+    pub const PATH_VAR: &'static str = "HYDRO_PATH";
+
+    /// The user's library directories from `HYDRO_PATH` (separated as in
+    /// `PATH`: `:` on Unix, `;` on Windows; empty entries skipped), in order.
+    pub fn path_from_env() -> Vec<PathBuf> {
+        std::env::var_os(Library::PATH_VAR)
+            .map(|v| {
+                std::env::split_paths(&v)
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// Load a user library directory: each package in it becomes a
+    /// top-level class, its files named relative to the directory's parent
+    /// in messages. A missing directory is reported.
+    pub fn load_library_dir(&mut self, dir: &Path) {
+        if !dir.exists() {
+            let name = dir.display().to_string();
+            let id = self.sources.add(name.clone(), String::new());
+            self.diagnostics.push(
+                Diagnostic::error(
+                    format!("the library directory `{name}` does not exist"),
+                    Span::new(id, 0, 0),
+                    "",
+                )
+                .with_help(format!(
+                    "library directories come from `--library` and from `{}`",
+                    Library::PATH_VAR
+                )),
+            );
+            return;
+        }
+        self.load(dir);
+    }
+
+    /// A library holding, in order, the given directories and files (later
+    /// entries may not redefine earlier classes); not the built-in library
+    /// unless it is one of them.
     pub fn with_path(entries: &[PathBuf]) -> Library {
         let mut lib = Library::new();
         for e in entries {

@@ -46,13 +46,23 @@ impl InterpretedModel {
         Ok((InterpretedModel::new(tape), flat))
     }
 
-    /// Load the built-in library plus `file` (unless it is part of the
-    /// library) and compile `model`.
+    /// Load the built-in library, the user's library directories
+    /// (`HYDRO_PATH`) and `file` (see [`library_for`]) and compile `model`.
     pub fn from_file(
         file: &Path,
         model: &str,
     ) -> Result<(InterpretedModel, FlatModel, Library), Box<CompileError>> {
-        let lib = library_for(file);
+        InterpretedModel::from_file_on(file, model, &[])
+    }
+
+    /// As [`InterpretedModel::from_file`], with the library directories
+    /// `dirs` searched before those of `HYDRO_PATH`.
+    pub fn from_file_on(
+        file: &Path,
+        model: &str,
+        dirs: &[PathBuf],
+    ) -> Result<(InterpretedModel, FlatModel, Library), Box<CompileError>> {
+        let lib = library_on(file, dirs);
         if !lib.diagnostics.is_empty() {
             let diagnostics = lib.diagnostics.clone();
             return Err(Box::new(CompileError {
@@ -125,9 +135,18 @@ impl InterpretedModel {
     }
 }
 
-/// The built-in library plus `file`, unless the file is part of it.
+/// The built-in library, the user's library directories of `HYDRO_PATH`,
+/// and `file` (unless it is part of one of them).
 pub fn library_for(file: &Path) -> Library {
-    Library::for_file(file, &file.display().to_string())
+    library_on(file, &[])
+}
+
+/// As [`library_for`], with the directories `dirs` (the command line's
+/// `--library`) searched before those of `HYDRO_PATH`.
+pub fn library_on(file: &Path, dirs: &[PathBuf]) -> Library {
+    let mut path = dirs.to_vec();
+    path.extend(Library::path_from_env());
+    Library::for_file_on(file, &file.display().to_string(), &path)
 }
 
 /// The directory of the built-in library.

@@ -171,6 +171,14 @@ fn simulate_errors() {
     let o = run(hydro().args(base).args(["--set", "F_A"]));
     assert_eq!(o.code, 1);
     assert!(o.stderr.contains("expected NAME=VALUE"), "{}", o.stderr);
+    let o = run(hydro().args(base).args(["--set", "cylA.Sc=1e-3"]));
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr
+            .contains("the parameter `cylA.Sc` is final and cannot be set"),
+        "{}",
+        o.stderr
+    );
     let o = run(hydro().args(base).args(["--t-end", "abc"]));
     assert_eq!(o.code, 2, "clap's usage error");
     assert!(o.stderr.contains("invalid value 'abc'"), "{}", o.stderr);
@@ -540,4 +548,83 @@ fn max_order_and_method_reach_the_integrator() {
     let o = run(hydro().args(["simulate", MODEL, "--model", "Fig16", "--max-order", "6"]));
     assert_eq!(o.code, 2, "{}", o.stderr);
     assert!(o.stderr.contains("1..=5"), "{}", o.stderr);
+}
+
+#[test]
+fn user_library_directories_from_the_option_and_from_hydro_path() {
+    let d = scratch("userlib");
+    let lib = d.join("libs/Tanks");
+    std::fs::create_dir_all(&lib).expect("library directory");
+    std::fs::write(lib.join("package.hyd"), "package Tanks\nend Tanks;\n").expect("write");
+    std::fs::write(
+        lib.join("Drain.hyd"),
+        "within Tanks;\nmodel Drain\n  parameter Real k = 2;\n  Real h(start = 1, fixed = true);\nequation\n  der(h) = -k * h;\nend Drain;\n",
+    )
+    .expect("write");
+    let file = d.join("plant.hyd");
+    std::fs::write(
+        &file,
+        "model Plant\n  Tanks.Drain tank(k = 3);\nend Plant;\n",
+    )
+    .expect("write");
+    let libs = d.join("libs");
+    let args = |extra: &[&str]| {
+        let mut v: Vec<String> = vec![
+            "simulate".into(),
+            file.display().to_string(),
+            "--model".into(),
+            "Plant".into(),
+            "--t-end".into(),
+            "0.5".into(),
+            "--vars".into(),
+            "tank.h".into(),
+            "--color".into(),
+            "never".into(),
+        ];
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    // h(0.5) = e^(-1.5), from the last row of the CSV on stdout
+    let h_end = |o: &Out| -> f64 {
+        let r = rows(&o.stdout);
+        r.last()
+            .and_then(|row| row.get(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let without = run(hydro().args(args(&[])).env_remove("HYDRO_PATH"));
+    assert_eq!(without.code, 1);
+    assert!(without.stderr.contains("Tanks.Drain"), "{}", without.stderr);
+    let opt = run(hydro()
+        .args(args(&["--library", &libs.display().to_string()]))
+        .env_remove("HYDRO_PATH"));
+    assert_eq!(opt.code, 0, "{}", opt.stderr);
+    assert!(
+        (h_end(&opt) - (-1.5f64).exp()).abs() < 1e-4,
+        "{}",
+        opt.stdout
+    );
+    let env = run(hydro().args(args(&[])).env("HYDRO_PATH", &libs));
+    assert_eq!(env.code, 0, "{}", env.stderr);
+    assert_eq!(h_end(&env), h_end(&opt));
+    // the option works for `check` too, and a missing directory is an error
+    let o = run(hydro()
+        .args([
+            "check",
+            &file.display().to_string(),
+            "--model",
+            "Plant",
+            "-L",
+        ])
+        .arg(&libs)
+        .env_remove("HYDRO_PATH"));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let o = run(hydro()
+        .args(args(&[
+            "--library",
+            &d.join("nowhere").display().to_string(),
+        ]))
+        .env_remove("HYDRO_PATH"));
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.contains("does not exist"), "{}", o.stderr);
 }

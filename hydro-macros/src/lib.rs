@@ -3,13 +3,17 @@
 //! ```ignore
 //! hydro::hydro_model!(Fig16 from "models/lifting_system.hyd");        // type = model name
 //! hydro::hydro_model!(MyLift = LiftingSystem from "lifting.hyd");    // another type name
-//! hydro::hydro_model!(Rig = Hydro.Examples.VolumeCompression from "models/Hydro"); // a library model
+//! hydro::hydro_model!(Rig = Hydro.Examples.VolumeCompression
+//!                     from "../models/Hydro/Examples/VolumeCompression.hyd"); // a library model
 //! hydro::hydro_model!(Decay = Decay, r#"model Decay Real x(start = 1, fixed = true);
 //!                                     equation der(x) = -x; end Decay;"#); // inline text
 //! ```
 //!
 //! The path is relative to the using crate's `CARGO_MANIFEST_DIR`; the
-//! built-in library is always on the library path. The macro runs the whole
+//! built-in library is always on the library path, followed by the user's
+//! library directories of `HYDRO_PATH` (relative entries from the crate's
+//! directory; the variable is tracked, so changing it rebuilds). The macro
+//! runs the whole
 //! `hydro-dsl` pipeline (parse, flatten, analyse, lower) and emits the type
 //! with `hydro_dsl::codegen::rust_model`. A `.hyd` error becomes a compile
 //! error quoting `file:line:column` and the message; every `.hyd` file read
@@ -89,11 +93,17 @@ pub fn hydro_model(input: TokenStream) -> TokenStream {
 
 fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
     let builtin = Library::builtin_dir();
+    let base = std::env::var("CARGO_MANIFEST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    // The user's library directories (`HYDRO_PATH`), relative ones from the
+    // crate's directory.
+    let dirs: Vec<PathBuf> = Library::path_from_env()
+        .into_iter()
+        .map(|d| if d.is_absolute() { d } else { base.join(d) })
+        .collect();
     let (lib, span, tracked) = match &input.source {
         Source::File(path) => {
-            let base = std::env::var("CARGO_MANIFEST_DIR")
-                .map(PathBuf::from)
-                .unwrap_or_default();
             let file = base.join(path.value());
             if !file.is_file() {
                 return Err((
@@ -105,12 +115,15 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
                 ));
             }
             // (a file that cannot be read becomes a diagnostic of the library)
-            let lib = Library::for_file(&file, &path.value());
+            let lib = Library::for_file_on(&file, &path.value(), &dirs);
             (lib, path.span(), Some(file))
         }
         Source::Inline(text) => {
             let mut lib = Library::new();
             lib.load(&builtin);
+            for d in &dirs {
+                lib.load_library_dir(d);
+            }
             lib.load_text("<inline .hyd>", &text.value());
             (lib, text.span(), None)
         }
@@ -134,6 +147,9 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
     // Track every .hyd file of the library (and the user file) for rebuilds.
     let mut files: Vec<String> = Vec::new();
     collect(&builtin, &mut files);
+    for d in &dirs {
+        collect(d, &mut files);
+    }
     if let Some(f) = tracked {
         files.push(f.display().to_string());
     }
@@ -142,9 +158,13 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
             const _: &str = include_str!(#f);
         )
     });
+    // (`option_env!` makes rustc record the variable, so that cargo rebuilds
+    // when the library path changes)
+    let var = Library::PATH_VAR;
     Ok(quote! {
         #code
         #(#track)*
+        const _: ::core::option::Option<&str> = ::core::option_env!(#var);
     })
 }
 

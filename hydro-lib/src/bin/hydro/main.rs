@@ -53,6 +53,11 @@ use hydro::dsl::{check, diagnostic, flatten, syntax, SourceMap};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// A directory of user libraries (.hyd packages), searched after the
+    /// built-in library and before the directories of HYDRO_PATH (a list
+    /// separated as PATH is, like MODELICAPATH); may be repeated.
+    #[arg(long = "library", short = 'L', global = true, value_name = "DIR")]
+    library: Vec<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -201,14 +206,17 @@ struct SweepArgs {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let dirs = &cli.library;
     match cli.command {
         Command::Check { file, model, color } => {
-            run_check(&file, model.as_deref(), use_color(&color))
+            run_check(&file, model.as_deref(), dirs, use_color(&color))
         }
-        Command::Flatten { file, model, color } => run_flatten(&file, &model, use_color(&color)),
-        Command::Simulate(args) => run_simulate(&args),
+        Command::Flatten { file, model, color } => {
+            run_flatten(&file, &model, dirs, use_color(&color))
+        }
+        Command::Simulate(args) => run_simulate(&args, dirs),
         Command::Plot { file, vars, out } => run_plot(&file, &vars, &out),
-        Command::Sweep(args) => run_sweep(&args),
+        Command::Sweep(args) => run_sweep(&args, dirs),
     }
 }
 
@@ -220,8 +228,8 @@ fn use_color(choice: &str) -> bool {
     }
 }
 
-fn run_flatten(file: &std::path::Path, model: &str, color: bool) -> ExitCode {
-    let lib = hydro::interpreted::library_for(file);
+fn run_flatten(file: &std::path::Path, model: &str, dirs: &[PathBuf], color: bool) -> ExitCode {
+    let lib = hydro::interpreted::library_on(file, dirs);
     if !lib.diagnostics.is_empty() {
         say_raw!(
             "{}",
@@ -241,7 +249,7 @@ fn run_flatten(file: &std::path::Path, model: &str, color: bool) -> ExitCode {
     }
 }
 
-fn run_check(path: &PathBuf, model: Option<&str>, color: bool) -> ExitCode {
+fn run_check(path: &PathBuf, model: Option<&str>, dirs: &[PathBuf], color: bool) -> ExitCode {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) => {
@@ -279,16 +287,16 @@ fn run_check(path: &PathBuf, model: Option<&str>, color: bool) -> ExitCode {
     match model {
         Some(m) => {
             say!("{}: ok", path.display());
-            check_model(path, m, color)
+            check_model(path, m, dirs, color)
         }
-        None => check_classes(path, color),
+        None => check_classes(path, dirs, color),
     }
 }
 
 /// Flatten every model and block of the file as a component (inputs may
 /// stay open) and report what the compiler finds.
-fn check_classes(path: &std::path::Path, color: bool) -> ExitCode {
-    let lib = hydro::interpreted::library_for(path);
+fn check_classes(path: &std::path::Path, dirs: &[PathBuf], color: bool) -> ExitCode {
+    let lib = hydro::interpreted::library_on(path, dirs);
     if !lib.diagnostics.is_empty() {
         say_raw!(
             "{}",
@@ -332,10 +340,10 @@ fn check_classes(path: &std::path::Path, color: bool) -> ExitCode {
 }
 
 /// Compile `name` and print its summary to standard output.
-fn check_model(path: &std::path::Path, name: &str, color: bool) -> ExitCode {
+fn check_model(path: &std::path::Path, name: &str, dirs: &[PathBuf], color: bool) -> ExitCode {
     use hydro::interpreted::InterpretedModel;
     use hydro::Model;
-    let (model, flat, _lib) = match InterpretedModel::from_file(path, name) {
+    let (model, flat, _lib) = match InterpretedModel::from_file_on(path, name, dirs) {
         Ok(x) => x,
         Err(e) => {
             say_raw!(
@@ -420,10 +428,10 @@ fn check_model(path: &std::path::Path, name: &str, color: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn run_simulate(a: &SimulateArgs) -> ExitCode {
+fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
     use hydro::interpreted::InterpretedModel;
     let color = use_color(&a.color);
-    let (mut model, flat, _lib) = match InterpretedModel::from_file(&a.file, &a.model) {
+    let (mut model, flat, _lib) = match InterpretedModel::from_file_on(&a.file, &a.model, dirs) {
         Ok(x) => x,
         Err(e) => {
             say_raw!(
@@ -564,14 +572,14 @@ fn run_plot(file: &std::path::Path, vars: &[String], out: &std::path::Path) -> E
     }
 }
 
-fn run_sweep(a: &SweepArgs) -> ExitCode {
+fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
     use hydro::interpreted::InterpretedModel;
     let color = use_color(&a.color);
     let fail = |msg: String| {
         say!("error: {msg}");
         ExitCode::from(1)
     };
-    let (mut model, flat, _lib) = match InterpretedModel::from_file(&a.file, &a.model) {
+    let (mut model, flat, _lib) = match InterpretedModel::from_file_on(&a.file, &a.model, dirs) {
         Ok(x) => x,
         Err(e) => {
             say_raw!(
