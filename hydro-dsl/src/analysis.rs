@@ -508,13 +508,118 @@ fn count(u: Unknown, e: &Expr) -> usize {
     n
 }
 
-/// Solve `lhs = rhs` for `u` where `u` occurs once and every operation on
-/// its path can be inverted (`+ - * /` and negation).
+/// Solve `lhs = rhs` for `u` where it appears linearly: by inverting the
+/// operations on its path where `u` occurs once (`+ - * /` and negation),
+/// or else, where it occurs several times, by collecting the equation as
+/// `A·u + B = 0` (`A` and `B` free of `u`, found symbolically) and taking
+/// `u = -B / A`.
 pub fn solve_for(lhs: &Expr, rhs: &Expr, u: Unknown) -> Option<Expr> {
-    match (count(u, lhs), count(u, rhs)) {
+    let direct = match (count(u, lhs), count(u, rhs)) {
         (1, 0) => isolate(lhs, rhs.clone(), u),
         (0, 1) => isolate(rhs, lhs.clone(), u),
         _ => None,
+    };
+    direct.or_else(|| collect_linear(lhs, rhs, u))
+}
+
+/// `u = -B / A` from `lhs - rhs = A·u + B`, when that form exists and `A`
+/// is not identically zero.
+fn collect_linear(lhs: &Expr, rhs: &Expr, u: Unknown) -> Option<Expr> {
+    let (al, bl) = affine(lhs, u)?;
+    let (ar, br) = affine(rhs, u)?;
+    let a = sub(al, ar)?;
+    if constant_value(&a) == Some(0.0) {
+        // (`x - x = b`: x cancels)
+        return None;
+    }
+    let minus_b = sub(br, bl);
+    Some(match minus_b {
+        Some(mb) => Expr::bin(BinOp::Div, mb, a),
+        None => Expr::Num(0.0),
+    })
+}
+
+/// `e = A·u + B` with `A` and `B` free of `u` (`None` standing for zero),
+/// if `e` is affine in `u` through `+ - * /` and negation.
+type Affine = (Option<Expr>, Option<Expr>);
+
+fn affine(e: &Expr, u: Unknown) -> Option<Affine> {
+    if is(u, e) {
+        return Some((Some(Expr::Num(1.0)), None));
+    }
+    if count(u, e) == 0 {
+        return Some((None, Some(e.clone())));
+    }
+    match e {
+        Expr::Unary(UnOp::Plus, a) => affine(a, u),
+        Expr::Unary(UnOp::Neg, a) => {
+            let (ca, ba) = affine(a, u)?;
+            Some((ca.map(neg), ba.map(neg)))
+        }
+        Expr::Binary(op, a, b) => {
+            let (fa, fb) = (count(u, a) == 0, count(u, b) == 0);
+            match op {
+                BinOp::Add | BinOp::Sub => {
+                    let (ca, ba) = affine(a, u)?;
+                    let (cb, bb) = affine(b, u)?;
+                    Some(if *op == BinOp::Add {
+                        (add(ca, cb), add(ba, bb))
+                    } else {
+                        (sub(ca, cb), sub(ba, bb))
+                    })
+                }
+                // a constant factor on one side only: u·u is not linear
+                BinOp::Mul if fa || fb => {
+                    let (k, other) = if fa { (&**a, &**b) } else { (&**b, &**a) };
+                    let (c, r) = affine(other, u)?;
+                    let scale = |x: Expr| Expr::bin(BinOp::Mul, k.clone(), x);
+                    Some((c.map(scale), r.map(scale)))
+                }
+                BinOp::Div if fb => {
+                    let (c, r) = affine(a, u)?;
+                    let div = |x: Expr| Expr::bin(BinOp::Div, x, (**b).clone());
+                    Some((c.map(div), r.map(div)))
+                }
+                _ => None,
+            }
+        }
+        _ => None,
+    }
+}
+
+/// The value of an expression of numbers only.
+fn constant_value(e: &Expr) -> Option<f64> {
+    match e {
+        Expr::Num(v) => Some(*v),
+        Expr::Unary(UnOp::Neg, a) => constant_value(a).map(|v| -v),
+        Expr::Unary(UnOp::Plus, a) => constant_value(a),
+        Expr::Binary(op, a, b) => {
+            let (a, b) = (constant_value(a)?, constant_value(b)?);
+            match op {
+                BinOp::Add => Some(a + b),
+                BinOp::Sub => Some(a - b),
+                BinOp::Mul => Some(a * b),
+                BinOp::Div => Some(a / b),
+                _ => None,
+            }
+        }
+        _ => None,
+    }
+}
+
+fn add(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Expr::bin(BinOp::Add, a, b)),
+        (a, None) => a,
+        (None, b) => b,
+    }
+}
+
+fn sub(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Expr::bin(BinOp::Sub, a, b)),
+        (a, None) => a,
+        (None, b) => b.map(neg),
     }
 }
 
@@ -582,11 +687,66 @@ mod tests {
             Expr::bin(BinOp::Div, Expr::Num(6.0), a.clone()),
         );
         assert_eq!(got, want);
-        // x appears twice: not isolated.
+        // x times x: not linear.
         let twice = Expr::bin(BinOp::Mul, x.clone(), x.clone());
         assert_eq!(solve_for(&twice, &a, v), None);
         // x under sqrt: not isolated.
         let sq = Expr::Builtin(crate::flat::Builtin::Sqrt, vec![x]);
         assert_eq!(solve_for(&sq, &a, v), None);
+    }
+
+    /// The value of `e` with variable 1 (`a`) set to `a`.
+    fn eval(e: &Expr, a: f64) -> f64 {
+        match e {
+            Expr::Num(v) => *v,
+            Expr::Var(1) => a,
+            Expr::Unary(UnOp::Neg, x) => -eval(x, a),
+            Expr::Unary(UnOp::Plus, x) => eval(x, a),
+            Expr::Binary(op, x, y) => {
+                let (x, y) = (eval(x, a), eval(y, a));
+                match op {
+                    BinOp::Add => x + y,
+                    BinOp::Sub => x - y,
+                    BinOp::Mul => x * y,
+                    BinOp::Div => x / y,
+                    _ => f64::NAN,
+                }
+            }
+            _ => f64::NAN,
+        }
+    }
+
+    #[test]
+    fn collects_an_unknown_that_appears_linearly_several_times() {
+        let v = Unknown::Var(0);
+        let x = || Expr::Var(0);
+        let a = || Expr::Var(1);
+        let num = Expr::Num;
+        let mul = |p, q| Expr::bin(BinOp::Mul, p, q);
+        let (add, sub, div) = (
+            |p, q| Expr::bin(BinOp::Add, p, q),
+            |p, q| Expr::bin(BinOp::Sub, p, q),
+            |p, q| Expr::bin(BinOp::Div, p, q),
+        );
+        // 2x + a·x = 6: x = 6 / (2 + a), so 2 at a = 1
+        let lhs = add(mul(num(2.0), x()), mul(a(), x()));
+        let got = solve_for(&lhs, &num(6.0), v).expect("linear");
+        assert_eq!(eval(&got, 1.0), 2.0);
+        assert_eq!(eval(&got, 4.0), 1.0);
+        // x/4 - (3 - x) = a: 1.25 x = a + 3, so 4 at a = 2
+        let lhs = sub(div(x(), num(4.0)), sub(num(3.0), x()));
+        let got = solve_for(&lhs, &a(), v).expect("linear");
+        assert!((eval(&got, 2.0) - 4.0).abs() < 1e-15);
+        // -(x + 1)·a = x: x = -a / (a + 1), so -0.5 at a = 1
+        let lhs = Expr::Unary(UnOp::Neg, Box::new(mul(add(x(), num(1.0)), a())));
+        let got = solve_for(&lhs, &x(), v).expect("linear");
+        assert!((eval(&got, 1.0) + 0.5).abs() < 1e-15);
+        assert!((eval(&got, 3.0) + 0.75).abs() < 1e-15);
+        // not linear, or cancelling: left to the solver
+        assert_eq!(solve_for(&mul(x(), add(x(), a())), &a(), v), None);
+        assert_eq!(solve_for(&sub(x(), x()), &a(), v), None);
+        assert_eq!(solve_for(&div(a(), add(x(), x())), &a(), v), None);
+        let sq = Expr::Builtin(crate::flat::Builtin::Sqrt, vec![x()]);
+        assert_eq!(solve_for(&add(sq, x()), &a(), v), None);
     }
 }

@@ -98,3 +98,42 @@ fn implicit_equation_is_solved_as_an_index_1_dae() {
         }
     }
 }
+
+hydro_model!(
+    Collected,
+    r#"
+model Collected "y appears twice, linearly: solved symbolically, not a DAE"
+  parameter Real a = 2;
+  Real x(start = 1, fixed = true), y;
+equation
+  der(x) = -y;
+  a * y + (y - x) / 2 = 0;
+end Collected;
+"#
+);
+
+#[test]
+fn a_linear_equation_with_its_unknown_twice_is_solved_symbolically() {
+    // a y + (y - x)/2 = 0 gives y = x / (2a + 1), so x = e^(-t/(2a+1)).
+    let m = Collected::default();
+    assert_eq!(
+        m.n_algebraic(),
+        0,
+        "y is assigned, not an algebraic unknown"
+    );
+    let opts = SimulationOptions {
+        t_end: 2.0,
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(1e-8),
+            atol: Tolerance::Scalar(1e-10),
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let r = hydro::simulate(&m, &opts).map_err(|e| e.0).expect("runs");
+    let x = r.last("x").expect("x");
+    let y = r.last("y").expect("y");
+    let exact = (-2.0f64 / 5.0).exp();
+    assert!((x - exact).abs() < 1e-6, "x(2) = {x}, exact {exact}");
+    assert!((y - exact / 5.0).abs() < 1e-6, "y(2) = {y}");
+}
