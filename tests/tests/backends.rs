@@ -9,8 +9,23 @@ use hydro_dsl::diagnostic::render_all;
 use hydro_dsl::library::Library;
 
 fn interpreted(model: &str) -> InterpretedModel {
-    let mut lib = Library::new();
-    lib.load(&Library::builtin_dir());
+    interpreted_in(None, model)
+}
+
+/// `model` of the built-in library, or of the built-in library plus `file`
+/// (relative to this crate, with its user library on the path).
+fn interpreted_in(file: Option<&str>, model: &str) -> InterpretedModel {
+    let lib = match file {
+        Some(f) => {
+            let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+            Library::for_file_on(&root.join(f), f, &[root.join("userlib")])
+        }
+        None => {
+            let mut lib = Library::new();
+            lib.load(&Library::builtin_dir());
+            lib
+        }
+    };
     match InterpretedModel::compile(&lib, model) {
         Ok((m, _)) => m,
         Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
@@ -18,7 +33,11 @@ fn interpreted(model: &str) -> InterpretedModel {
 }
 
 fn agree<N: Model>(name: &str, native: &N, t_end: f64) {
-    let interp = interpreted(name);
+    agree_in(None, name, native, t_end);
+}
+
+fn agree_in<N: Model>(file: Option<&str>, name: &str, native: &N, t_end: f64) {
+    let interp = interpreted_in(file, name);
     assert_eq!(native.n_states(), interp.n_states(), "{name}");
     assert_eq!(native.n_outputs(), interp.n_outputs(), "{name}");
     let opts = SimulationOptions {
@@ -71,6 +90,7 @@ fn native_and_interpreted_agree_on_the_system_models() {
     agree("Fig16", &models::Fig16::default(), 5.0);
     agree("Fig17", &models::Fig17::default(), 5.0);
     agree("Platform4", &models::Platform4::default(), 2.0);
+    agree("LiftingSystem", &models::LiftingSystem::default(), 5.0);
 }
 
 // Fig16's generated code split into parts of 40 instructions (by
@@ -210,6 +230,52 @@ fn native_and_interpreted_agree_on_every_example_model() {
         &rigs::LiftAndLower::default(),
         2.0,
     );
+}
+
+mod data {
+    hydro::hydro_model!(AlgebraicLoop = Test from "../hydro-dsl/tests/data/codegen/algebraic_loop.hyd");
+    hydro::hydro_model!(BouncingStop = Test from "../hydro-dsl/tests/data/codegen/bouncing_stop.hyd");
+    hydro::hydro_model!(Decay = Test from "../hydro-dsl/tests/data/codegen/decay.hyd");
+    hydro::hydro_model!(InitialEquation = Test from "../hydro-dsl/tests/data/codegen/initial_equation.hyd");
+    hydro::hydro_model!(Connections = Test from "../hydro-dsl/tests/data/flatten/connections.hyd");
+    hydro::hydro_model!(FunctionsInlined = Test from "../hydro-dsl/tests/data/flatten/functions_inlined.hyd");
+    hydro::hydro_model!(IfEquation = Test from "../hydro-dsl/tests/data/flatten/if_equation.hyd");
+    hydro::hydro_model!(Modifications = Test from "../hydro-dsl/tests/data/flatten/modifications.hyd");
+    hydro::hydro_model!(Lag from "tests/data/initialization.hyd");
+    hydro::hydro_model!(OnOutput from "tests/data/initialization.hyd");
+    hydro::hydro_model!(DaeAtRest from "tests/data/initialization.hyd");
+    hydro::hydro_model!(SteadyNode from "tests/data/initialization.hyd");
+    hydro::hydro_model!(UsesMyLib from "tests/data/uses_mylib.hyd");
+}
+
+/// The models of the test data, as the other tests use them.
+#[test]
+fn native_and_interpreted_agree_on_the_test_data_models() {
+    let codegen = |f: &str| format!("../hydro-dsl/tests/data/codegen/{f}");
+    let flatten = |f: &str| format!("../hydro-dsl/tests/data/flatten/{f}");
+    let f = codegen("algebraic_loop.hyd");
+    agree_in(Some(&f), "Test", &data::AlgebraicLoop::default(), 1.0);
+    let f = codegen("bouncing_stop.hyd");
+    agree_in(Some(&f), "Test", &data::BouncingStop::default(), 2.0);
+    let f = codegen("decay.hyd");
+    agree_in(Some(&f), "Test", &data::Decay::default(), 1.0);
+    let f = codegen("initial_equation.hyd");
+    agree_in(Some(&f), "Test", &data::InitialEquation::default(), 1.0);
+    let f = flatten("connections.hyd");
+    agree_in(Some(&f), "Test", &data::Connections::default(), 1.0);
+    let f = flatten("functions_inlined.hyd");
+    agree_in(Some(&f), "Test", &data::FunctionsInlined::default(), 1.0);
+    let f = flatten("if_equation.hyd");
+    agree_in(Some(&f), "Test", &data::IfEquation::default(), 1.0);
+    let f = flatten("modifications.hyd");
+    agree_in(Some(&f), "Test", &data::Modifications::default(), 1.0);
+    let f = Some("tests/data/initialization.hyd");
+    agree_in(f, "Lag", &data::Lag::default(), 1.0);
+    agree_in(f, "OnOutput", &data::OnOutput::default(), 1.0);
+    agree_in(f, "DaeAtRest", &data::DaeAtRest::default(), 1.0);
+    agree_in(f, "SteadyNode", &data::SteadyNode::default(), 1.0);
+    let f = Some("tests/data/uses_mylib.hyd");
+    agree_in(f, "UsesMyLib", &data::UsesMyLib::default(), 1.0);
 }
 
 // A slice shorter than the `Model` contract asks for is the caller's bug:

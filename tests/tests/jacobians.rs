@@ -7,6 +7,52 @@ use hydro::{Model, OutputTimes, SimulationOptions};
 use hydro_dsl::ast::ClassKind;
 use hydro_dsl::library::Library;
 
+/// Check model `name` of `lib` along a short run; `Ok(false)` when it has
+/// no unknowns (nothing to differentiate), `Err` when it does not compile.
+fn check(lib: &Library, name: &str, problems: &mut Vec<String>) -> Result<bool, String> {
+    let m = match InterpretedModel::compile(lib, name) {
+        Ok((m, _)) => m,
+        Err(d) => return Err(d.first().map(|d| d.message.clone()).unwrap_or_default()),
+    };
+    if m.n_states() + m.n_algebraic() == 0 {
+        return Ok(false);
+    }
+    // Along a short run (the start itself is often all zeros, where a
+    // finite-difference step relative to the state says nothing).
+    let n = m.n_states();
+    let mut points = Vec::new();
+    for t_end in [0.3, 1.0] {
+        let opts = SimulationOptions {
+            t0: 0.0,
+            t_end,
+            output: OutputTimes::Intervals(2),
+            ..Default::default()
+        };
+        match hydro::simulate(&m, &opts) {
+            Ok(traj) => {
+                let y = traj.final_state;
+                points.push((t_end, y[..n].to_vec(), y[n..].to_vec()));
+            }
+            Err((e, _)) => {
+                problems.push(format!("{name}: does not run: {e}"));
+                return Ok(true);
+            }
+        }
+    }
+    for (t, x, z) in points {
+        let mut modes = vec![false; m.n_zero_crossings()];
+        m.initial_modes(t, &x, &z, &mut modes);
+        match jacobian_fd_deviation(&m, t, &x, &z, &modes) {
+            // Central differences carry roundoff of order eps/h on the
+            // small entries of a row; a wrong derivative shows as O(1).
+            Some(dev) if dev < 1e-3 => {}
+            Some(dev) => problems.push(format!("{name} at t = {t}: deviation {dev:e}")),
+            None => problems.push(format!("{name}: no Jacobian")),
+        }
+    }
+    Ok(true)
+}
+
 #[test]
 fn every_model_jacobian_matches_finite_differences() {
     let mut lib = Library::new();
@@ -17,55 +63,79 @@ fn every_model_jacobian_matches_finite_differences() {
         if c.kind() != ClassKind::Model || c.def.partial {
             continue;
         }
-        // Components with open inputs do not compile on their own.
-        let Ok((m, _)) = InterpretedModel::compile(&lib, &c.full_name) else {
-            continue;
-        };
-        if m.n_states() + m.n_algebraic() == 0 {
-            continue;
-        }
-        // Along a short run (the start itself is often all zeros, where a
-        // finite-difference step relative to the state says nothing).
-        let n = m.n_states();
-        let mut points = Vec::new();
-        let mut failed = false;
-        for t_end in [0.3, 1.0] {
-            let opts = SimulationOptions {
-                t0: 0.0,
-                t_end,
-                output: OutputTimes::Intervals(2),
-                ..Default::default()
-            };
-            match hydro::simulate(&m, &opts) {
-                Ok(traj) => {
-                    let y = traj.final_state;
-                    points.push((t_end, y[..n].to_vec(), y[n..].to_vec()));
-                }
-                Err((e, _)) => {
-                    problems.push(format!("{}: does not run: {e}", c.full_name));
-                    failed = true;
-                    break;
+        let name = &c.full_name;
+        match check(&lib, name, &mut problems) {
+            Ok(true) => checked.push(name.clone()),
+            Ok(false) => {}
+            // A library component (its ports open) is not a model on its
+            // own; every system and example model must compile.
+            Err(msg) => {
+                let component = name.starts_with("Hydro.") && !name.starts_with("Hydro.Examples.");
+                if !component {
+                    problems.push(format!("{name}: does not compile: {msg}"));
                 }
             }
         }
-        if failed {
-            continue;
-        }
-        for (t, x, z) in points {
-            let mut modes = vec![false; m.n_zero_crossings()];
-            m.initial_modes(t, &x, &z, &mut modes);
-            match jacobian_fd_deviation(&m, t, &x, &z, &modes) {
-                // Central differences carry roundoff of order eps/h on the
-                // small entries of a row; a wrong derivative shows as O(1).
-                Some(dev) if dev < 1e-3 => {}
-                Some(dev) => {
-                    problems.push(format!("{} at t = {t}: deviation {dev:e}", c.full_name))
-                }
-                None => problems.push(format!("{}: no Jacobian", c.full_name)),
-            }
-        }
-        checked.push(c.full_name.clone());
     }
-    assert!(checked.len() >= 8, "only {checked:?}");
+    for system in [
+        "LiftingSystem",
+        "Fig16",
+        "Fig17",
+        "Platform4",
+        "Hydro.Valves.FlowDivider",
+    ] {
+        assert!(
+            checked.iter().any(|c| c == system),
+            "{system} not checked: {checked:?}"
+        );
+    }
+    // The models of the test data, each file in a library of its own (they
+    // share names), with the tests' user library on the path.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let userlib = root.join("userlib");
+    let mut files = Vec::new();
+    for dir in [
+        root.join("tests/data"),
+        root.join("../hydro-dsl/tests/data/codegen"),
+        root.join("../hydro-dsl/tests/data/flatten"),
+    ] {
+        let mut in_dir: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "hyd"))
+            .collect();
+        in_dir.sort();
+        files.extend(in_dir);
+    }
+    let mut data_checked = 0;
+    for file in &files {
+        let lib = Library::for_file_on(
+            file,
+            &file.display().to_string(),
+            std::slice::from_ref(&userlib),
+        );
+        assert!(lib.diagnostics.is_empty(), "{}", file.display());
+        let names: Vec<String> = lib
+            .classes()
+            .filter(|(_, c)| c.kind() == ClassKind::Model && !c.def.partial)
+            .filter(|(_, c)| {
+                lib.sources.file(c.def.name.span.file).name == file.display().to_string()
+            })
+            .map(|(_, c)| c.full_name.clone())
+            .collect();
+        assert!(!names.is_empty(), "{}: no model found", file.display());
+        for name in names {
+            match check(&lib, &name, &mut problems) {
+                Ok(true) => data_checked += 1,
+                Ok(false) => {}
+                Err(msg) => problems.push(format!("{}: {name}: {msg}", file.display())),
+            }
+        }
+    }
+    assert!(
+        data_checked >= 10,
+        "only {data_checked} test-data models checked"
+    );
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
