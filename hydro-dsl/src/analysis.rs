@@ -541,27 +541,42 @@ fn collect_linear(lhs: &Expr, rhs: &Expr, u: Unknown) -> Option<Expr> {
 
 /// `e = A·u + B` with `A` and `B` free of `u` (`None` standing for zero),
 /// if `e` is affine in `u` through `+ - * /` and negation.
-type Affine = (Option<Expr>, Option<Expr>);
+pub(crate) type Affine = (Option<Expr>, Option<Expr>);
 
 fn affine(e: &Expr, u: Unknown) -> Option<Affine> {
-    if is(u, e) {
+    affine_in(e, &|s| is(u, s))
+}
+
+/// [`affine`] in whatever sub-expression `target` picks (an unknown, or
+/// `time` for the time events).
+pub(crate) fn affine_in(e: &Expr, target: &dyn Fn(&Expr) -> bool) -> Option<Affine> {
+    if target(e) {
         return Some((Some(Expr::Num(1.0)), None));
     }
-    if count(u, e) == 0 {
+    let free = |x: &Expr| {
+        let mut n = 0;
+        x.visit(&mut |s| {
+            if target(s) {
+                n += 1;
+            }
+        });
+        n == 0
+    };
+    if free(e) {
         return Some((None, Some(e.clone())));
     }
     match e {
-        Expr::Unary(UnOp::Plus, a) => affine(a, u),
+        Expr::Unary(UnOp::Plus, a) => affine_in(a, target),
         Expr::Unary(UnOp::Neg, a) => {
-            let (ca, ba) = affine(a, u)?;
+            let (ca, ba) = affine_in(a, target)?;
             Some((ca.map(neg), ba.map(neg)))
         }
         Expr::Binary(op, a, b) => {
-            let (fa, fb) = (count(u, a) == 0, count(u, b) == 0);
+            let (fa, fb) = (free(a), free(b));
             match op {
                 BinOp::Add | BinOp::Sub => {
-                    let (ca, ba) = affine(a, u)?;
-                    let (cb, bb) = affine(b, u)?;
+                    let (ca, ba) = affine_in(a, target)?;
+                    let (cb, bb) = affine_in(b, target)?;
                     Some(if *op == BinOp::Add {
                         (add(ca, cb), add(ba, bb))
                     } else {
@@ -571,12 +586,12 @@ fn affine(e: &Expr, u: Unknown) -> Option<Affine> {
                 // a constant factor on one side only: u·u is not linear
                 BinOp::Mul if fa || fb => {
                     let (k, other) = if fa { (&**a, &**b) } else { (&**b, &**a) };
-                    let (c, r) = affine(other, u)?;
+                    let (c, r) = affine_in(other, target)?;
                     let scale = |x: Expr| Expr::bin(BinOp::Mul, k.clone(), x);
                     Some((c.map(scale), r.map(scale)))
                 }
                 BinOp::Div if fb => {
-                    let (c, r) = affine(a, u)?;
+                    let (c, r) = affine_in(a, target)?;
                     let div = |x: Expr| Expr::bin(BinOp::Div, x, (**b).clone());
                     Some((c.map(div), r.map(div)))
                 }
@@ -588,7 +603,7 @@ fn affine(e: &Expr, u: Unknown) -> Option<Affine> {
 }
 
 /// The value of an expression of numbers only.
-fn constant_value(e: &Expr) -> Option<f64> {
+pub(crate) fn constant_value(e: &Expr) -> Option<f64> {
     match e {
         Expr::Num(v) => Some(*v),
         Expr::Unary(UnOp::Neg, a) => constant_value(a).map(|v| -v),
@@ -615,7 +630,7 @@ fn add(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
     }
 }
 
-fn sub(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
+pub(crate) fn sub(a: Option<Expr>, b: Option<Expr>) -> Option<Expr> {
     match (a, b) {
         (Some(a), Some(b)) => Some(Expr::bin(BinOp::Sub, a, b)),
         (a, None) => a,
@@ -649,7 +664,7 @@ fn isolate(e: &Expr, other: Expr, u: Unknown) -> Option<Expr> {
     }
 }
 
-fn neg(e: Expr) -> Expr {
+pub(crate) fn neg(e: Expr) -> Expr {
     match e {
         Expr::Num(n) => Expr::Num(-n),
         Expr::Unary(UnOp::Neg, a) => *a,

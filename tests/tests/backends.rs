@@ -246,6 +246,7 @@ mod data {
     hydro::hydro_model!(DaeAtRest from "tests/data/initialization.hyd");
     hydro::hydro_model!(SteadyNode from "tests/data/initialization.hyd");
     hydro::hydro_model!(UsesMyLib from "tests/data/uses_mylib.hyd");
+    hydro::hydro_model!(Pulses from "tests/data/pulses.hyd");
 }
 
 /// The models of the test data, as the other tests use them.
@@ -276,6 +277,8 @@ fn native_and_interpreted_agree_on_the_test_data_models() {
     agree_in(f, "SteadyNode", &data::SteadyNode::default(), 1.0);
     let f = Some("tests/data/uses_mylib.hyd");
     agree_in(f, "UsesMyLib", &data::UsesMyLib::default(), 1.0);
+    let f = Some("tests/data/pulses.hyd");
+    agree_in(f, "Pulses", &data::Pulses::default(), 1.0);
 }
 
 // A slice shorter than the `Model` contract asks for is the caller's bug:
