@@ -13,9 +13,6 @@
 //! - [`analysis`]: matching, BLT sorting, symbolic solving → [`analysis::Sorted`]
 //! - [`ir`]: the tape (one IR for both backends), Jacobian, interpreter
 //! - [`codegen`]: the tape as straight-line Rust (the native backend)
-//!
-//! Instantiation, flattening, structural analysis and code generation follow
-//! as the compiler grows.
 
 pub mod analysis;
 pub mod ast;
