@@ -246,6 +246,7 @@ mod data {
     hydro::hydro_model!(DaeAtRest from "tests/data/initialization.hyd");
     hydro::hydro_model!(SteadyNode from "tests/data/initialization.hyd");
     hydro::hydro_model!(UsesMyLib from "tests/data/uses_mylib.hyd");
+    hydro::hydro_model!(ImportForms from "tests/data/uses_mylib.hyd");
     hydro::hydro_model!(Pulses from "tests/data/pulses.hyd");
 }
 
@@ -277,6 +278,7 @@ fn native_and_interpreted_agree_on_the_test_data_models() {
     agree_in(f, "SteadyNode", &data::SteadyNode::default(), 1.0);
     let f = Some("tests/data/uses_mylib.hyd");
     agree_in(f, "UsesMyLib", &data::UsesMyLib::default(), 1.0);
+    agree_in(f, "ImportForms", &data::ImportForms::default(), 1.0);
     let f = Some("tests/data/pulses.hyd");
     agree_in(f, "Pulses", &data::Pulses::default(), 1.0);
 }

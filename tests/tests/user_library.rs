@@ -51,6 +51,18 @@ fn a_user_library_is_found_by_the_interpreter_on_the_given_path() {
         Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
     };
     check(&m, "interpreted");
+    // The renamed, unqualified and multiple imports find the same class.
+    let m = match InterpretedModel::compile(&lib, "ImportForms") {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    };
+    let r = simulate(&m, &SimulationOptions::default())
+        .map_err(|e| e.0)
+        .expect("runs");
+    for v in ["renamed.x", "unq.lag.x", "multi.lag.x"] {
+        let x = r.last(v).unwrap_or(f64::NAN);
+        assert!((x - (-2.0f64).exp()).abs() < 1e-4, "{v}: {x}");
+    }
     // Without the directory the package is unknown, and the message says so.
     let lib = Library::for_file_on(&file, "uses_mylib.hyd", &[]);
     let Err(d) = InterpretedModel::compile(&lib, "UsesMyLib") else {
