@@ -499,9 +499,14 @@ fn is(u: Unknown, e: &Expr) -> bool {
 }
 
 fn count(u: Unknown, e: &Expr) -> usize {
+    count_where(e, &|s| is(u, s))
+}
+
+/// How many sub-expressions of `e` `target` picks.
+fn count_where(e: &Expr, target: &dyn Fn(&Expr) -> bool) -> usize {
     let mut n = 0;
     e.visit(&mut |s| {
-        if is(u, s) {
+        if target(s) {
             n += 1;
         }
     });
@@ -553,15 +558,7 @@ pub(crate) fn affine_in(e: &Expr, target: &dyn Fn(&Expr) -> bool) -> Option<Affi
     if target(e) {
         return Some((Some(Expr::Num(1.0)), None));
     }
-    let free = |x: &Expr| {
-        let mut n = 0;
-        x.visit(&mut |s| {
-            if target(s) {
-                n += 1;
-            }
-        });
-        n == 0
-    };
+    let free = |x: &Expr| count_where(x, target) == 0;
     if free(e) {
         return Some((None, Some(e.clone())));
     }

@@ -521,7 +521,9 @@ impl<'a> Flattener<'a> {
                 .map(|x| Mod::from_modification(x, scope))
                 .unwrap_or_default();
             let outer_mod = m.arg(&d.name.name);
-            if outer_mod.binding.is_some() && (c.final_ || own.final_) {
+            // (a final modification is caught where the modifications are
+            // merged; this is the `final` prefix of the declaration)
+            if outer_mod.binding.is_some() && c.final_ {
                 self.err(
                     Diagnostic::error(
                         format!("`{}` is final and cannot be modified", d.name.name),

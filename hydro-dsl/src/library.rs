@@ -85,14 +85,9 @@ impl Library {
     /// does not exist is a diagnostic of the library, not silence. What the
     /// command line and `hydro_model!` load for one model file.
     pub fn for_file_on(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
-        let builtin = Library::builtin_dir();
-        let mut lib = Library::new();
-        lib.load(&builtin);
-        let mut roots = vec![builtin];
-        for d in dirs {
-            lib.load_library_dir(d);
-            roots.push(d.clone());
-        }
+        let mut lib = Library::with_user_dirs(dirs);
+        let mut roots = vec![Library::builtin_dir()];
+        roots.extend_from_slice(dirs);
         let inside = file.canonicalize().is_ok_and(|f| {
             roots
                 .iter()
@@ -101,6 +96,18 @@ impl Library {
         });
         if !inside {
             lib.load_file_named(file, name);
+        }
+        lib
+    }
+
+    /// The built-in library, then the user's library directories `dirs` in
+    /// order (a missing one is reported): the library path without a model
+    /// file, as for the inline form of `hydro_model!`.
+    pub fn with_user_dirs(dirs: &[PathBuf]) -> Library {
+        let mut lib = Library::new();
+        lib.load(&Library::builtin_dir());
+        for d in dirs {
+            lib.load_library_dir(d);
         }
         lib
     }

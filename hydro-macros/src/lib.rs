@@ -119,11 +119,7 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
             (lib, path.span(), Some(file))
         }
         Source::Inline(text) => {
-            let mut lib = Library::new();
-            lib.load(&builtin);
-            for d in &dirs {
-                lib.load_library_dir(d);
-            }
+            let mut lib = Library::with_user_dirs(&dirs);
             lib.load_text("<inline .hyd>", &text.value());
             (lib, text.span(), None)
         }
