@@ -15,7 +15,7 @@ fn main() {
     // A user library directory on the library path of this crate's
     // `hydro_model!` calls (tests/user_library.rs), as a user would set
     // `HYDRO_PATH`. Absolute: cargo also sets the variable when it runs the
-    // tests, and the trybuild ones build other crates with it.
+    // tests, and the README crate's test removes it for the crate it builds.
     let userlib = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("userlib");
     println!(
         "cargo:rustc-env={}={}",

@@ -1,5 +1,5 @@
 // A model error (here, an unknown without an equation) names the model and counts.
-hydro::hydro_model!(
+hydro_macros::hydro_model!(
     Open,
     r#"model Open
   Real x(start = 1, fixed = true), y;

@@ -1,5 +1,5 @@
 // A syntax error in the .hyd text is a compile error at its line and column.
-hydro::hydro_model!(
+hydro_macros::hydro_model!(
     Bad,
     r#"model Bad
   Real x

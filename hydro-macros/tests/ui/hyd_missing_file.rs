@@ -1,4 +1,4 @@
 // A missing file says where paths are resolved from.
-hydro::hydro_model!(Fig16 from "no/such/file.hyd");
+hydro_macros::hydro_model!(Fig16 from "no/such/file.hyd");
 
 fn main() {}
