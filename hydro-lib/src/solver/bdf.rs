@@ -55,6 +55,18 @@
 //! 1e-6: 8.2k steps and 1.0k rejections instead of 9.5k and 1.6k) but the
 //! achieved error grows (1.6e-3 instead of 5.3e-4 of range; at 1e-4 0.20
 //! instead of 0.027), so it is not on by default; at 1e-8 it never fires.
+//!
+//! Why Fig16 near rtol 1e-8 is stability-bound (measured, none kept): the
+//! spool mode lies 81° from the negative real axis. Per step at the settled
+//! `h ≈ 1.8e-4`, NDF3 (stable to 80°) leaves it amplified by 0.994 and BDF3
+//! (86°) by 0.94; the exact factor is 0.81, and orders 4 and 5 exceed 1.
+//! BDF at order 3 only (κ₃ = 0, NDF elsewhere) cuts the achieved error at
+//! rtol 1e-8 seventeen-fold (7.6e-7 against 1.3e-5). The order selection then moves to
+//! NDF4 and sits on its stability limit, so runs take about 31k steps at every rtol
+//! from 1e-6 to 1e-8. κ₃ = −0.04, κ₃ = κ₄ = 0, a stronger or weaker order-up bias,
+//! safety factors 0.6–1.0, growth thresholds 1.1–1.5 and Newton tolerances
+//! 0.005–0.03 all need 27.6k–30k steps at an achieved error of 1e-5. The step count
+//! there is a property of the BDF family on this mode, not of the controller's tuning.
 
 #![allow(clippy::needless_range_loop)] // index loops over small numeric arrays
 
