@@ -245,12 +245,31 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
     let unmatched_eqs: Vec<usize> = (0..neq).filter(|&e| var_of[e].is_none()).collect();
     let unmatched_vars: Vec<usize> = (0..n).filter(|&c| eq_of[c].is_none()).collect();
     if !unmatched_eqs.is_empty() || !unmatched_vars.is_empty() {
+        // a state that the over-determined part fixes, read from the
+        // equations after alias elimination (`x = y; y = sin(time)` is
+        // `x = sin(time)` there)
+        let block = overdetermined(&unmatched_eqs, &inc, &eq_of);
+        let mut fixed_state = None;
+        for &e in &block {
+            for x in [&eqs[e].1, &eqs[e].2] {
+                x.visit(&mut |s| {
+                    if let Expr::Var(v) = s {
+                        if fixed_state.is_none() && is_state(*v) {
+                            fixed_state = Some(*v);
+                        }
+                    }
+                });
+            }
+        }
+        let block: Vec<usize> = block.into_iter().map(|e| eqs[e].0).collect();
         let unmatched_eqs: Vec<usize> = unmatched_eqs.iter().map(|&e| eqs[e].0).collect();
         return Err(vec![singular(
             m,
             &unknowns,
             &unmatched_eqs,
             &unmatched_vars,
+            &block,
+            fixed_state,
         )]);
     }
     // Dependency graph between equations: e depends on the equation that
@@ -413,7 +432,52 @@ fn tarjan(deps: &[Vec<usize>]) -> Vec<Vec<usize>> {
     out
 }
 
-fn singular(m: &FlatModel, unknowns: &[Unknown], eqs: &[usize], vars: &[usize]) -> Diagnostic {
+/// The over-determined part of a failed matching: the equations reached
+/// from the unmatched ones by alternating paths (an unknown of an equation
+/// in the part leads to the equation matched to it). Those equations
+/// together have fewer unknowns than equations; the others are not
+/// involved. In the order found, the unmatched equations first.
+fn overdetermined(unmatched: &[usize], inc: &[Vec<usize>], eq_of: &[Option<usize>]) -> Vec<usize> {
+    let mut seen = vec![false; inc.len()];
+    let mut order: Vec<usize> = Vec::new();
+    for &e in unmatched {
+        if !seen[e] {
+            seen[e] = true;
+            order.push(e);
+        }
+    }
+    let mut next = 0;
+    while next < order.len() {
+        let e = order[next];
+        next += 1;
+        for &c in &inc[e] {
+            if let Some(e2) = eq_of[c] {
+                if !seen[e2] {
+                    seen[e2] = true;
+                    order.push(e2);
+                }
+            }
+        }
+    }
+    order
+}
+
+/// The diagnostic of a failed matching. `block` is the over-determined
+/// part ([`overdetermined`], as indices of `m.equations`) and
+/// `fixed_state` a state that one of its equations involves: then
+/// differentiating that equation would bring in the state's derivative,
+/// so the system is of higher index rather than singular (the constraint
+/// may be reached through aliases and algebraic unknowns,
+/// `x = y; y = sin(time)`); with no state involved no differentiation
+/// helps, and the system is singular.
+fn singular(
+    m: &FlatModel,
+    unknowns: &[Unknown],
+    eqs: &[usize],
+    vars: &[usize],
+    block: &[usize],
+    fixed_state: Option<VarId>,
+) -> Diagnostic {
     let name = |u: &Unknown| match u {
         Unknown::Var(v) => m.vars[*v].name.clone(),
         Unknown::Der(v) => format!("der({})", m.vars[*v].name),
@@ -444,10 +508,18 @@ fn singular(m: &FlatModel, unknowns: &[Unknown], eqs: &[usize], vars: &[usize]) 
         q.rhs.vars(&mut vs);
         !vs.is_empty() && vs.iter().all(|v| !m.is_unknown(*v) || matches_state(m, *v))
     });
+    // the state fixed through aliases or algebraic unknowns, when the
+    // first unmatched equation does not constrain states on its face
+    let via = fixed_state.filter(|_| !only_states);
     let message = if only_states {
         format!(
             "the model `{}` has an index higher than 1: an equation constrains states only",
             m.name
+        )
+    } else if let Some(v) = via {
+        format!(
+            "the model `{}` has an index higher than 1: the state `{}` is fixed by an equation, through aliases or algebraic unknowns",
+            m.name, m.vars[v].name
         )
     } else {
         format!(
@@ -475,6 +547,22 @@ fn singular(m: &FlatModel, unknowns: &[Unknown], eqs: &[usize], vars: &[usize]) 
              remove a state (drop a `der`) or relax the constraint"
                 .to_string(),
         );
+    }
+    if let Some(v) = via {
+        let block_text: Vec<String> = block
+            .iter()
+            .take(5)
+            .map(|&e| {
+                let q = &m.equations[e];
+                format!("`{} = {}`", m.expr_text(&q.lhs), m.expr_text(&q.rhs))
+            })
+            .collect();
+        help.push(format!(
+            "what fixes `{}`: {}; a constraint of higher index, which hydro does not reduce yet: \
+             remove a state (drop a `der`) or relax the constraint",
+            m.vars[v].name,
+            block_text.join(", ")
+        ));
     }
     d = d.with_help(help.join("\n"));
     d
