@@ -2,7 +2,7 @@
 //! convergence order of the BDF formulas at fixed order and step.
 
 use hydro::solver::bdf::Bdf;
-use hydro::{simulate, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
+use hydro::{simulate, Method, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
 
 /// `y' = A y` with `A = [[-a, w, 0], [-w, -a, 0], [0, 0, -lambda]]`: a damped
 /// rotation and a stiff decay, `y(0) = (1, 0, 1)`. Exact:
@@ -105,6 +105,82 @@ fn linear_system_error_follows_the_tolerance() {
     }
 }
 
+/// [`Linear`] with the Jacobian only in sparse form (a fixed pattern and
+/// its values), as a large generated model offers it.
+struct SparseOnly(Linear);
+
+const PATTERN: [(usize, usize); 5] = [(0, 0), (1, 0), (0, 1), (1, 1), (2, 2)];
+
+impl Model for SparseOnly {
+    fn n_states(&self) -> usize {
+        3
+    }
+    fn n_outputs(&self) -> usize {
+        3
+    }
+    fn state_name(&self, i: usize) -> &str {
+        NAMES[i]
+    }
+    fn output_name(&self, i: usize) -> &str {
+        NAMES[i]
+    }
+    fn start(&self, x: &mut [f64], z: &mut [f64]) {
+        self.0.start(x, z)
+    }
+    fn eval(&self, t: f64, y: &[f64], z: &[f64], m: &[bool], f: &mut [f64], g: &mut [f64]) {
+        self.0.eval(t, y, z, m, f, g)
+    }
+    fn jacobian_pattern(&self) -> &[(usize, usize)] {
+        &PATTERN
+    }
+    fn jacobian_sparse(&self, _t: f64, _x: &[f64], _z: &[f64], _m: &[bool], v: &mut [f64]) -> bool {
+        let l = &self.0;
+        v.copy_from_slice(&[-l.a, -l.w, l.w, -l.a, -l.lambda]);
+        true
+    }
+    fn outputs(&self, t: f64, x: &[f64], z: &[f64], m: &[bool], y: &mut [f64]) {
+        self.0.outputs(t, x, z, m, y)
+    }
+}
+
+#[test]
+fn sparse_jacobian_drives_the_solver_like_the_dense_one() {
+    let lin = || Linear {
+        a: 0.1,
+        w: 2.0,
+        lambda: 1e4,
+    };
+    let (err_dense, dense) = run_linear(&lin(), 1e-6, true);
+    let sparse_model = SparseOnly(lin());
+    let opts = SimulationOptions {
+        t0: 0.0,
+        t_end: 10.0,
+        output: OutputTimes::Intervals(100),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(1e-6),
+            atol: Tolerance::Scalar(1e-9),
+            ..Default::default()
+        },
+    };
+    let tr = match simulate(&sparse_model, &opts) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("{e}"),
+    };
+    let mut err: f64 = 0.0;
+    for i in 0..tr.len() {
+        let ex = sparse_model.0.exact(tr.t[i]);
+        for (a, b) in tr.row(i).iter().zip(ex) {
+            err = err.max((a - b).abs());
+        }
+    }
+    // the same matrix, so the same run: no finite differences
+    assert_eq!(tr.stats.f_evals_jacobian, 0, "{:?}", tr.stats);
+    assert_eq!(tr.stats.steps, dense.steps);
+    assert_eq!(tr.stats.jac_evals, dense.jac_evals);
+    assert_eq!(err, err_dense);
+    assert!(err < 2e-4, "error {err:e}");
+}
+
 #[test]
 fn finite_difference_jacobian_gives_the_same_accuracy() {
     let m = Linear {
@@ -148,12 +224,13 @@ impl Model for Forced {
     }
 }
 
-/// Global error at t = 1 of BDF-k at constant step `h`, started from exact
-/// values.
-fn fixed_step_error(k: usize, h: f64) -> f64 {
+/// Global error at t = 1 of BDF-k (or NDF-k) at constant step `h`, started
+/// from exact values.
+fn fixed_step_error(method: Method, k: usize, h: f64) -> f64 {
     let model = Forced;
     let opts = SolverOptions {
         max_order: 5,
+        method,
         ..Default::default()
     };
     let mut bdf = match Bdf::new(&model, &opts) {
@@ -175,14 +252,72 @@ fn fixed_step_error(k: usize, h: f64) -> f64 {
 
 #[test]
 fn convergence_order_at_fixed_order() {
-    for k in 1..=5 {
-        let e1 = fixed_step_error(k, 1.0 / 40.0);
-        let e2 = fixed_step_error(k, 1.0 / 80.0);
-        let order = (e1 / e2).log2();
-        println!("BDF{k}: error {e1:e} -> {e2:e}, observed order {order:.2}");
-        assert!(
-            (order - k as f64).abs() < 0.3,
-            "BDF{k}: observed order {order:.2}"
-        );
+    for method in [Method::Bdf, Method::Ndf] {
+        for k in 1..=5 {
+            let e1 = fixed_step_error(method, k, 1.0 / 40.0);
+            let e2 = fixed_step_error(method, k, 1.0 / 80.0);
+            let order = (e1 / e2).log2();
+            println!("{method:?}{k}: error {e1:e} -> {e2:e}, observed order {order:.2}");
+            assert!(
+                (order - k as f64).abs() < 0.3,
+                "{method:?}{k}: observed order {order:.2}"
+            );
+        }
     }
+}
+
+/// No step is longer than `max_step`, also where the step is stretched
+/// onto a stop time (up to 25 % beyond the step the controller chose).
+#[test]
+fn max_step_bounds_every_step_including_the_last_before_a_stop() {
+    // slow enough that the controller wants far longer steps than 0.3
+    let m = Linear {
+        a: 0.1,
+        w: 0.2,
+        lambda: 1.0,
+    };
+    let max_step = 0.3;
+    let opts = SolverOptions {
+        rtol: Tolerance::Scalar(1e-3),
+        atol: Tolerance::Scalar(1e-6),
+        max_step,
+        ..Default::default()
+    };
+    let mut bdf = match Bdf::new(&m, &opts) {
+        Ok(b) => b,
+        Err(e) => panic!("{e}"),
+    };
+    if let Err(e) = bdf.restart(0.0, &[1.0, 0.0, 1.0], 0.01) {
+        panic!("{e}");
+    }
+    let (mut longest, mut steps) = (0.0f64, 0);
+    // each stop 0.35 after a point the steps reach at max_step, so that the
+    // old stretch (1.25 · 0.3 ≥ 0.35) would have taken a step of 0.35
+    for t_stop in [0.35, 3.35, 6.05, 9.35] {
+        while bdf.t < t_stop {
+            if let Err(e) = bdf.step(t_stop) {
+                panic!("{e}");
+            }
+            longest = longest.max(bdf.h_used);
+            steps += 1;
+            // (as the driver does after every kept step)
+            bdf.select_next();
+        }
+        assert!(
+            (bdf.t - t_stop).abs() < 1e-12,
+            "stopped at {} for {t_stop}",
+            bdf.t
+        );
+        let ex = m.exact(bdf.t);
+        for (a, b) in bdf.y().iter().zip(ex) {
+            assert!((a - b).abs() < 1e-2, "at {}: {a} against {b}", bdf.t);
+        }
+    }
+    println!("{steps} steps, longest {longest}");
+    assert!(
+        longest <= max_step * (1.0 + 1e-12),
+        "a step of {longest} > max_step {max_step}"
+    );
+    // the bound was reached, so the test exercises it
+    assert!(longest > 0.99 * max_step, "longest step {longest}");
 }

@@ -276,6 +276,10 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     fbuf: Vec<f64>,
     fbase: Vec<f64>,
     ytmp: Vec<f64>,
+    /// the finite-difference Jacobian's perturbed point
+    yfd: Vec<f64>,
+    /// the values of the sparse Jacobian (pattern order)
+    sparse_vals: Vec<f64>,
     rhs: DVector<f64>,
     newton: NewtonSettings,
     /// statistics
@@ -410,6 +414,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             fbuf: vec![0.0; nn],
             fbase: vec![0.0; nn],
             ytmp: vec![0.0; nn],
+            yfd: vec![0.0; nn],
+            sparse_vals: vec![0.0; model.jacobian_pattern().len()],
             rhs: DVector::zeros(nn),
             newton: NewtonSettings {
                 tol: if opts.newton_tol > 0.0 {
@@ -492,10 +498,10 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         self.jac.fill(0.0);
         let pattern = self.model.jacobian_pattern();
-        if self.analytic && !pattern.is_empty() {
-            let mut vals = vec![0.0; pattern.len()];
-            if self.model.jacobian_sparse(t, x, z, &self.modes, &mut vals) {
-                for (&(i, j), v) in pattern.iter().zip(&vals) {
+        if self.analytic && !pattern.is_empty() && pattern.len() == self.sparse_vals.len() {
+            let vals = &mut self.sparse_vals;
+            if self.model.jacobian_sparse(t, x, z, &self.modes, vals) {
+                for (&(i, j), v) in pattern.iter().zip(vals.iter()) {
                     if i < nn && j < nn {
                         self.jac[(i, j)] += v;
                     }
@@ -505,7 +511,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         // finite differences
         let mut bad = 0;
-        let mut ybuf = self.ytmp.clone();
+        let mut ybuf = std::mem::take(&mut self.yfd);
+        ybuf.copy_from_slice(&self.ytmp);
         let mut fb = std::mem::take(&mut self.fbase);
         let mut fp = std::mem::take(&mut self.fbuf);
         let ok = self.eval_into(t, &ybuf, &mut fb, &mut bad);
@@ -527,6 +534,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         self.fbase = fb;
         self.fbuf = fp;
+        self.yfd = ybuf;
     }
 
     /// Start (or restart after an event) at `(t, y)` with step `h` at order 1.
@@ -722,8 +730,9 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             let mut h = self.h.min(self.max_step);
             let remaining = t_stop - self.t;
             let mut hit_stop = false;
-            if 1.25 * h >= remaining || self.t + h >= t_stop {
-                // stretch (by at most 25 %) or cut the step onto t_stop
+            if (1.25 * h >= remaining && remaining <= self.max_step) || self.t + h >= t_stop {
+                // stretch (by at most 25 %, never beyond max_step) or cut
+                // the step onto t_stop
                 h = remaining;
                 hit_stop = true;
             } else if 2.0 * h > remaining {
