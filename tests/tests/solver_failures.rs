@@ -144,16 +144,158 @@ fn blow_up_underflows_the_step_size() {
     };
     println!("{err}; stats {:?}", tr.stats);
     assert!(
-        matches!(
-            err,
-            SolverError::StepSizeUnderflow { .. } | SolverError::TooManyFailures { .. }
-        ),
+        matches!(err, SolverError::StepSizeUnderflow { .. }),
         "{err:?}"
     );
+    // y = 1/(1 - t) blows up at t = 1; the step shrinks with the distance
+    // to the pole until it reaches the round-off limit of t
     assert!((err.t() - 1.0).abs() < 1e-3, "t = {}", err.t());
+    assert!(err.h() > 0.0 && err.h() < 1e-12, "h = {}", err.h());
     assert_eq!(err.variable(), "y");
     // outputs at 0, 0.02, …, 0.98 were recorded, none at or after 1
     assert_eq!(tr.len(), 50);
+}
+
+/// `y' = 0` up to t = 0.5, then `y' = 1e4`: a jump that no zero-crossing
+/// function reports, so the error test must find it.
+struct UnreportedJump;
+
+impl Model for UnreportedJump {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        1
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "y"
+    }
+    fn output_name(&self, _i: usize) -> &str {
+        "y"
+    }
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        x[0] = 1.0;
+    }
+    fn eval(&self, t: f64, _y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        f[0] = if t > 0.5 { 1e4 } else { 0.0 };
+    }
+    fn jacobian_dense(&self, _t: f64, _y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        j[0] = 0.0;
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+    }
+}
+
+#[test]
+fn too_many_failures_on_one_step_are_reported() {
+    // the step across the jump fails the error test; at most two failures
+    // per step stop the run there, before the step could shrink onto it
+    let mut o = opts(1.0);
+    o.solver.max_failures = 2;
+    let (err, tr) = match simulate(&UnreportedJump, &o) {
+        Ok(_) => panic!("two failures per step cannot cross the jump"),
+        Err(v) => v,
+    };
+    println!("{err}; stats {:?}", tr.stats);
+    let SolverError::TooManyFailures { failures, kind, .. } = &err else {
+        panic!("expected TooManyFailures, got {err:?}");
+    };
+    assert_eq!(*failures, 2);
+    assert_eq!(*kind, "error test");
+    // stopped at the jump: at the start of the failing step, within the
+    // steps of a few ms that the failures cut around it
+    assert!(
+        (0.45..0.52).contains(&err.t()),
+        "t = {}, h = {}",
+        err.t(),
+        err.h()
+    );
+    assert_eq!(err.variable(), "y");
+    // the trajectory up to the failure: y = 1 exactly before the jump
+    assert!(!tr.is_empty());
+    for i in 0..tr.len() {
+        assert!(tr.t[i] <= err.t() + 1e-12);
+        if tr.t[i] <= 0.5 {
+            assert!(
+                (tr.row(i)[0] - 1.0).abs() < 1e-12,
+                "y({}) = {}",
+                tr.t[i],
+                tr.row(i)[0]
+            );
+        }
+    }
+}
+
+/// `x' = -sqrt(x)` for `x(0) = 1`, NaN for `x < 0` (as `sqrt` is). Exact:
+/// `x = (1 - t/2)²` until `x` reaches 0 at `t = 2`. A trial step that
+/// overshoots below 0 makes the model return NaN; the step must fail and
+/// shrink, not the run. Counts the evaluations that returned NaN.
+#[derive(Default)]
+struct SqrtDecay {
+    nan_evals: std::sync::atomic::AtomicUsize,
+}
+
+impl Model for SqrtDecay {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        1
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn output_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        x[0] = 1.0;
+    }
+    fn eval(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        f[0] = -y[0].sqrt();
+        if f[0].is_nan() {
+            self.nan_evals
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+    fn jacobian_dense(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        j[0] = -0.5 / y[0].sqrt();
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+    }
+}
+
+#[test]
+fn a_nan_in_a_trial_step_shrinks_the_step_not_the_run() {
+    // towards t = 2 the solution approaches 0 and Newton iterates of the
+    // longer trial steps overshoot below it, where sqrt gives NaN
+    let mut o = opts(1.99);
+    o.solver.rtol = hydro::Tolerance::Scalar(1e-3);
+    o.solver.atol = hydro::Tolerance::Scalar(1e-6);
+    let model = SqrtDecay::default();
+    let tr = match simulate(&model, &o) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("{e}"),
+    };
+    let nans = model.nan_evals.load(std::sync::atomic::Ordering::Relaxed);
+    println!("{nans} NaN evaluations; stats {:?}", tr.stats);
+    assert!(nans > 0, "no trial produced NaN: the test does not test");
+    // NaN trials were rejected as convergence failures and recovered from
+    assert!(tr.stats.rejected_convergence > 0, "{:?}", tr.stats);
+    for i in 0..tr.len() {
+        let t = tr.t[i];
+        let exact = (1.0 - 0.5 * t).powi(2);
+        assert!(
+            (tr.row(i)[0] - exact).abs() < 2e-3,
+            "x({t}) = {}",
+            tr.row(i)[0]
+        );
+    }
+    assert!((tr.t[tr.len() - 1] - 1.99).abs() < 1e-12);
 }
 
 /// The sizes and names of a DAE with one state `x` and one algebraic

@@ -258,6 +258,20 @@ impl SolverError {
         }
     }
 
+    /// Step size at which the error happened (NaN for invalid input).
+    pub fn h(&self) -> f64 {
+        match self {
+            SolverError::StepSizeUnderflow { h, .. }
+            | SolverError::TooManyFailures { h, .. }
+            | SolverError::SingularMatrix { h, .. }
+            | SolverError::NonFinite { h, .. }
+            | SolverError::MaxSteps { h, .. }
+            | SolverError::InconsistentInitialization { h, .. }
+            | SolverError::EventIteration { h, .. } => *h,
+            SolverError::Invalid(_) => f64::NAN,
+        }
+    }
+
     /// Name of the worst-offending variable (empty for invalid input).
     pub fn variable(&self) -> &str {
         match self {
