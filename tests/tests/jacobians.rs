@@ -1,5 +1,7 @@
 //! The symbolic Jacobian of every model of the repository against finite
-//! differences, at the start and along the trajectory.
+//! differences, at the start and along the trajectory; and its sparse form
+//! (fixed pattern, values) against the dense one for every mode vector
+//! tried, so that the pattern holds in every mode.
 
 use hydro::interpreted::InterpretedModel;
 use hydro::model::jacobian_fd_deviation;
@@ -49,8 +51,60 @@ fn check(lib: &Library, name: &str, problems: &mut Vec<String>) -> Result<bool, 
             Some(dev) => problems.push(format!("{name} at t = {t}: deviation {dev:e}")),
             None => problems.push(format!("{name}: no Jacobian")),
         }
+        // the modes of the run, all off, all on and all flipped
+        let flipped: Vec<bool> = modes.iter().map(|b| !b).collect();
+        let (off, on) = (vec![false; modes.len()], vec![true; modes.len()]);
+        for ms in [&modes, &off, &on, &flipped] {
+            if let Err(msg) = sparse_matches_dense(&m, t, &x, &z, ms) {
+                problems.push(format!("{name} at t = {t}, modes {ms:?}: {msg}"));
+            }
+        }
     }
     Ok(true)
+}
+
+/// The sparse Jacobian, scattered into a dense matrix, equals the dense
+/// Jacobian: every nonzero of the dense one lies on the pattern, and the
+/// values agree.
+fn sparse_matches_dense(
+    m: &InterpretedModel,
+    t: f64,
+    x: &[f64],
+    z: &[f64],
+    modes: &[bool],
+) -> Result<(), String> {
+    let nn = m.n_states() + m.n_algebraic();
+    let mut dense = vec![0.0; nn * nn];
+    if !m.jacobian_dense(t, x, z, modes, &mut dense) {
+        return Err("no dense Jacobian".into());
+    }
+    let pattern = m.jacobian_pattern();
+    let mut values = vec![f64::NAN; pattern.len()];
+    if !m.jacobian_sparse(t, x, z, modes, &mut values) {
+        return Err("no sparse Jacobian".into());
+    }
+    let mut scattered = vec![0.0; nn * nn];
+    let mut on_pattern = vec![false; nn * nn];
+    for (&(i, j), &v) in pattern.iter().zip(&values) {
+        if i >= nn || j >= nn || on_pattern[i + j * nn] {
+            return Err(format!("pattern entry ({i}, {j}) out of range or repeated"));
+        }
+        on_pattern[i + j * nn] = true;
+        scattered[i + j * nn] = v;
+    }
+    for j in 0..nn {
+        for i in 0..nn {
+            let (a, b) = (dense[i + j * nn], scattered[i + j * nn]);
+            if a != 0.0 && !on_pattern[i + j * nn] {
+                return Err(format!("dense entry ({i}, {j}) = {a:e} is off the pattern"));
+            }
+            // both come from the same expressions: equal up to roundoff
+            if a.is_nan() != b.is_nan() || (a - b).abs() > 1e-12 * a.abs().max(1.0) {
+                return Err(format!("entry ({i}, {j}): dense {a:e}, sparse {b:e}"));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[test]

@@ -1,5 +1,13 @@
 //! Problems of the Test Set for IVP Solvers (Bari) against their published
 //! reference solutions, measured in significant correct digits.
+//!
+//! The thresholds are the test set's mixed measure (mescd) half a digit
+//! below what the solver reaches today, so that losing a factor of three
+//! in accuracy fails. The tightest problems fall short of `-log10(rtol)`
+//! at 1e-6 (HIRES 4.8, OREGO 4.3, van der Pol 4.9 digits): the tolerance
+//! bounds the local error, and the global error of a long run
+//! accumulates it.
+//! Robertson's runs also check the work counters against their meaning.
 
 use hydro_tests::problems::{self, mescd, scd, Problem};
 use hydro_tests::run_problem;
@@ -35,48 +43,60 @@ fn check<M: hydro::Model>(p: &Problem<M>, rtol: f64, atol: f64, min_scd: f64) ->
 #[test]
 fn robertson_ode() {
     let p = problems::robertson::ode();
-    check(&p, 1e-7, 1e-11, 5.0);
-    check(&p, 1e-10, 1e-14, 7.5);
+    let stats = check(&p, 1e-7, 1e-11, 7.0);
+    // the Jacobian and the LU are reused across steps: a fresh Jacobian
+    // about every 50 steps, a refactorization when h/α moved by 30 %
+    assert!(stats.jac_evals * 10 < stats.steps, "{stats:?}");
+    assert!(stats.lu_factorizations * 3 < stats.steps, "{stats:?}");
+    assert!(stats.jac_evals <= stats.lu_factorizations, "{stats:?}");
+    // analytic Jacobian: no f evaluations for finite differences
+    assert_eq!(stats.f_evals_jacobian, 0, "{stats:?}");
+    // at least one Newton iteration, hence one f evaluation, per attempt
+    let attempts = stats.steps + stats.rejected_error_test + stats.rejected_convergence;
+    assert!(stats.newton_iterations >= attempts, "{stats:?}");
+    assert!(stats.f_evals >= stats.newton_iterations, "{stats:?}");
+    assert!(stats.wall_time > std::time::Duration::ZERO, "{stats:?}");
+    check(&p, 1e-10, 1e-14, 9.25);
 }
 
 #[test]
 fn robertson_dae() {
     let p = problems::robertson::dae();
-    check(&p, 1e-7, 1e-11, 5.0);
-    check(&p, 1e-10, 1e-14, 7.5);
+    check(&p, 1e-7, 1e-11, 6.5);
+    check(&p, 1e-10, 1e-14, 9.25);
 }
 
 #[test]
 fn van_der_pol_stiff() {
     let p = problems::vdpol::problem();
-    check(&p, 1e-6, 1e-6, 3.5);
-    check(&p, 1e-9, 1e-9, 6.0);
+    check(&p, 1e-6, 1e-6, 4.25);
+    check(&p, 1e-9, 1e-9, 7.0);
 }
 
 #[test]
 fn hires() {
     let p = problems::hires::problem();
-    check(&p, 1e-6, 1e-6, 3.5);
-    check(&p, 1e-9, 1e-9, 6.0);
+    check(&p, 1e-6, 1e-6, 4.25);
+    check(&p, 1e-9, 1e-9, 7.0);
 }
 
 #[test]
 fn pollution() {
     let p = problems::pollution::problem();
-    check(&p, 1e-6, 1e-6, 4.0);
-    check(&p, 1e-9, 1e-9, 7.0);
+    check(&p, 1e-6, 1e-6, 5.0);
+    check(&p, 1e-9, 1e-9, 7.5);
 }
 
 #[test]
 fn orego() {
     let p = problems::orego::problem();
-    check(&p, 1e-6, 1e-6, 3.0);
-    check(&p, 1e-9, 1e-9, 6.0);
+    check(&p, 1e-6, 1e-6, 3.75);
+    check(&p, 1e-9, 1e-9, 6.5);
 }
 
 #[test]
 fn chemical_akzo_nobel_dae() {
     let p = problems::akzo::problem();
-    check(&p, 1e-6, 1e-6, 4.0);
-    check(&p, 1e-9, 1e-9, 7.0);
+    check(&p, 1e-6, 1e-6, 6.0);
+    check(&p, 1e-9, 1e-9, 8.0);
 }
