@@ -490,14 +490,17 @@ fn singular(
         Some(&e) => (m.equations[e].origin.span, Some(e)),
         None => (m.vars.first().map(|v| v.span).unwrap_or_default(), None),
     };
-    let mut text: Vec<String> = eqs
-        .iter()
-        .take(5)
-        .map(|&e| {
-            let q = &m.equations[e];
-            format!("`{} = {}`", m.expr_text(&q.lhs), m.expr_text(&q.rhs))
-        })
-        .collect();
+    // the first five of a list of equations, as written
+    let eq_texts = |list: &[usize]| -> Vec<String> {
+        list.iter()
+            .take(5)
+            .map(|&e| {
+                let q = &m.equations[e];
+                format!("`{} = {}`", m.expr_text(&q.lhs), m.expr_text(&q.rhs))
+            })
+            .collect()
+    };
+    let mut text = eq_texts(eqs);
     if eqs.len() > 5 {
         text.push(format!("and {} more", eqs.len() - 5));
     }
@@ -549,14 +552,7 @@ fn singular(
         );
     }
     if let Some(v) = via {
-        let block_text: Vec<String> = block
-            .iter()
-            .take(5)
-            .map(|&e| {
-                let q = &m.equations[e];
-                format!("`{} = {}`", m.expr_text(&q.lhs), m.expr_text(&q.rhs))
-            })
-            .collect();
+        let block_text = eq_texts(block);
         help.push(format!(
             "what fixes `{}`: {}; a constraint of higher index, which hydro does not reduce yet: \
              remove a state (drop a `der`) or relax the constraint",

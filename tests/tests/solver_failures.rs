@@ -12,30 +12,38 @@ fn opts(t_end: f64) -> SimulationOptions {
     }
 }
 
+/// The sizes, names, start value and output of a model with one state
+/// `$name`, starting at `$start`, that is also its one output.
+macro_rules! one_state {
+    ($name:literal, $start:expr) => {
+        fn n_states(&self) -> usize {
+            1
+        }
+        fn n_outputs(&self) -> usize {
+            1
+        }
+        fn state_name(&self, _i: usize) -> &str {
+            $name
+        }
+        fn output_name(&self, _i: usize) -> &str {
+            $name
+        }
+        fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+            x[0] = $start;
+        }
+        fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+            y[0] = x[0];
+        }
+    };
+}
+
 /// `y' = -y` that returns NaN once `t > 0.5`.
 struct NanAfterHalf;
 
 impl Model for NanAfterHalf {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        1
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn output_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
-        x[0] = 1.0;
-    }
+    one_state!("y", 1.0);
     fn eval(&self, t: f64, y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
         f[0] = if t > 0.5 { f64::NAN } else { -y[0] };
-    }
-    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
-        y[0] = x[0];
     }
 }
 
@@ -109,30 +117,13 @@ fn non_finite_failure_names_the_state_whose_derivative_is_nan() {
 struct BlowUp;
 
 impl Model for BlowUp {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        1
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn output_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
-        x[0] = 1.0;
-    }
+    one_state!("y", 1.0);
     fn eval(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
         f[0] = y[0] * y[0];
     }
     fn jacobian_dense(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
         j[0] = 2.0 * y[0];
         true
-    }
-    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
-        y[0] = x[0];
     }
 }
 
@@ -161,30 +152,13 @@ fn blow_up_underflows_the_step_size() {
 struct UnreportedJump;
 
 impl Model for UnreportedJump {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        1
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn output_name(&self, _i: usize) -> &str {
-        "y"
-    }
-    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
-        x[0] = 1.0;
-    }
+    one_state!("y", 1.0);
     fn eval(&self, t: f64, _y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
         f[0] = if t > 0.5 { 1e4 } else { 0.0 };
     }
     fn jacobian_dense(&self, _t: f64, _y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
         j[0] = 0.0;
         true
-    }
-    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
-        y[0] = x[0];
     }
 }
 
@@ -238,21 +212,7 @@ struct SqrtDecay {
 }
 
 impl Model for SqrtDecay {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        1
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn output_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
-        x[0] = 1.0;
-    }
+    one_state!("x", 1.0);
     fn eval(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
         f[0] = -y[0].sqrt();
         if f[0].is_nan() {
@@ -263,9 +223,6 @@ impl Model for SqrtDecay {
     fn jacobian_dense(&self, _t: f64, y: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
         j[0] = -0.5 / y[0].sqrt();
         true
-    }
-    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
-        y[0] = x[0];
     }
 }
 
