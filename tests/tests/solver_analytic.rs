@@ -61,13 +61,32 @@ impl Model for Linear {
 }
 
 fn run_linear(m: &Linear, rtol: f64, analytic: bool) -> (f64, hydro::Stats) {
+    let (worst, stats) = run_linear_with(
+        m,
+        OutputTimes::Intervals(100),
+        Tolerance::Scalar(rtol),
+        Tolerance::Scalar(rtol * 1e-3),
+        analytic,
+    );
+    (worst.into_iter().fold(0.0, f64::max), stats)
+}
+
+/// The worst error of each component over all output times (dense output
+/// included), and the statistics.
+fn run_linear_with(
+    m: &Linear,
+    output: OutputTimes,
+    rtol: Tolerance,
+    atol: Tolerance,
+    analytic: bool,
+) -> ([f64; 3], hydro::Stats) {
     let opts = SimulationOptions {
         t0: 0.0,
         t_end: 10.0,
-        output: OutputTimes::Intervals(100),
+        output,
         solver: SolverOptions {
-            rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Scalar(rtol * 1e-3),
+            rtol,
+            atol,
             analytic_jacobian: analytic,
             ..Default::default()
         },
@@ -76,15 +95,78 @@ fn run_linear(m: &Linear, rtol: f64, analytic: bool) -> (f64, hydro::Stats) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };
-    // the worst error over all output times (dense output included)
-    let mut worst: f64 = 0.0;
+    let mut worst = [0.0f64; 3];
     for i in 0..tr.len() {
         let ex = m.exact(tr.t[i]);
-        for (a, b) in tr.row(i).iter().zip(ex) {
-            worst = worst.max((a - b).abs());
+        for ((w, a), b) in worst.iter_mut().zip(tr.row(i)).zip(ex) {
+            *w = w.max((a - b).abs());
         }
     }
     (worst, tr.stats)
+}
+
+#[test]
+fn output_times_come_from_the_interpolant_without_forcing_steps() {
+    let m = Linear {
+        a: 0.1,
+        w: 2.0,
+        lambda: 1e4,
+    };
+    let run = |k| {
+        run_linear_with(
+            &m,
+            OutputTimes::Intervals(k),
+            Tolerance::Scalar(1e-6),
+            Tolerance::Scalar(1e-9),
+            true,
+        )
+    };
+    let (e1, s1) = run(1);
+    let (e1000, s1000) = run(1000);
+    println!(
+        "1 interval: {} steps; 1000 intervals: {} steps",
+        s1.steps, s1000.steps
+    );
+    // the same step sequence, whatever the number of outputs
+    assert_eq!(s1.steps, s1000.steps);
+    assert_eq!(s1.f_evals, s1000.f_evals);
+    // and the values between the steps are as accurate as the steps
+    let worst = e1000.into_iter().fold(0.0, f64::max);
+    assert!(worst < 2e-4, "error {worst:e} at 1000 outputs");
+    assert!(e1.into_iter().fold(0.0, f64::max) <= worst);
+}
+
+#[test]
+fn a_tolerance_per_variable_controls_that_variable() {
+    // `s` decays from 1 to 0 within 1 ms; afterwards only its absolute
+    // tolerance bounds its error, while `u` and `v` keep theirs
+    let m = Linear {
+        a: 0.1,
+        w: 2.0,
+        lambda: 1e4,
+    };
+    let run = |atol_s: f64| {
+        run_linear_with(
+            &m,
+            OutputTimes::Intervals(100),
+            Tolerance::Scalar(1e-6),
+            Tolerance::Vector(vec![1e-9, 1e-9, atol_s]),
+            true,
+        )
+        .0
+    };
+    let loose = run(1e-3);
+    let tight = run(1e-12);
+    println!("atol(s) 1e-3: errors {loose:?}; atol(s) 1e-12: errors {tight:?}");
+    assert!(loose[2] < 1e-2, "s within its loose tolerance: {loose:?}");
+    assert!(
+        tight[2] < 1e-3 * loose[2],
+        "s follows its own atol: {loose:?} {tight:?}"
+    );
+    // u and v stay within what their unchanged tolerances ask
+    for e in [loose[0], loose[1], tight[0], tight[1]] {
+        assert!(e < 2e-4, "u, v: {loose:?} {tight:?}");
+    }
 }
 
 #[test]
