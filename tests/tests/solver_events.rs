@@ -170,6 +170,17 @@ fn piecewise_linear_force_event_times() {
     let x_end = 1.0 - 2f64.sqrt() * (10.0 - t4) + 0.5 * (10.0 - t4).powi(2);
     let x_end_sim = tr.last("x").unwrap_or(f64::NAN);
     assert!((x_end_sim - x_end).abs() < 1e-5, "{x_end_sim} vs {x_end}");
+    // the method starts at order 1 and restarts at order 1 after each
+    // event, where it stays for at least two steps (k + 1 steps before an
+    // order change): at least two order-1 steps per start, 10 here, where
+    // one start alone would give about 4 (on a quadratic nothing else
+    // lowers the order)
+    assert!(
+        tr.stats.order_steps[0] >= 2 * (tr.stats.events + 1),
+        "order-1 steps {:?} for {} events",
+        tr.stats.order_steps,
+        tr.stats.events
+    );
 }
 
 /// Two relations that cross at the same instant (`x > 1` and `2x > 2`,
