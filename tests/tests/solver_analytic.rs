@@ -80,6 +80,18 @@ fn run_linear_with(
     atol: Tolerance,
     analytic: bool,
 ) -> ([f64; 3], hydro::Stats) {
+    run_model(m, m, output, rtol, atol, analytic)
+}
+
+/// [`run_linear_with`] for `model`, a form of the linear system `m`.
+fn run_model<M: Model>(
+    model: &M,
+    m: &Linear,
+    output: OutputTimes,
+    rtol: Tolerance,
+    atol: Tolerance,
+    analytic: bool,
+) -> ([f64; 3], hydro::Stats) {
     let opts = SimulationOptions {
         t0: 0.0,
         t_end: 10.0,
@@ -91,7 +103,7 @@ fn run_linear_with(
             ..Default::default()
         },
     };
-    let tr = match simulate(m, &opts) {
+    let tr = match simulate(model, &opts) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };
@@ -189,11 +201,11 @@ fn linear_system_error_follows_the_tolerance() {
 
 /// [`Linear`] with the Jacobian only in sparse form (a fixed pattern and
 /// its values), as a large generated model offers it.
-struct SparseOnly(Linear);
+struct SparseOnly<'a>(&'a Linear);
 
 const PATTERN: [(usize, usize); 5] = [(0, 0), (1, 0), (0, 1), (1, 1), (2, 2)];
 
-impl Model for SparseOnly {
+impl Model for SparseOnly<'_> {
     fn n_states(&self) -> usize {
         3
     }
@@ -227,38 +239,25 @@ impl Model for SparseOnly {
 
 #[test]
 fn sparse_jacobian_drives_the_solver_like_the_dense_one() {
-    let lin = || Linear {
+    let m = Linear {
         a: 0.1,
         w: 2.0,
         lambda: 1e4,
     };
-    let (err_dense, dense) = run_linear(&lin(), 1e-6, true);
-    let sparse_model = SparseOnly(lin());
-    let opts = SimulationOptions {
-        t0: 0.0,
-        t_end: 10.0,
-        output: OutputTimes::Intervals(100),
-        solver: SolverOptions {
-            rtol: Tolerance::Scalar(1e-6),
-            atol: Tolerance::Scalar(1e-9),
-            ..Default::default()
-        },
-    };
-    let tr = match simulate(&sparse_model, &opts) {
-        Ok(t) => t,
-        Err((e, _)) => panic!("{e}"),
-    };
-    let mut err: f64 = 0.0;
-    for i in 0..tr.len() {
-        let ex = sparse_model.0.exact(tr.t[i]);
-        for (a, b) in tr.row(i).iter().zip(ex) {
-            err = err.max((a - b).abs());
-        }
-    }
+    let (err_dense, dense) = run_linear(&m, 1e-6, true);
+    let (err, sparse) = run_model(
+        &SparseOnly(&m),
+        &m,
+        OutputTimes::Intervals(100),
+        Tolerance::Scalar(1e-6),
+        Tolerance::Scalar(1e-9),
+        true,
+    );
+    let err = err.into_iter().fold(0.0, f64::max);
     // the same matrix, so the same run: no finite differences
-    assert_eq!(tr.stats.f_evals_jacobian, 0, "{:?}", tr.stats);
-    assert_eq!(tr.stats.steps, dense.steps);
-    assert_eq!(tr.stats.jac_evals, dense.jac_evals);
+    assert_eq!(sparse.f_evals_jacobian, 0, "{sparse:?}");
+    assert_eq!(sparse.steps, dense.steps);
+    assert_eq!(sparse.jac_evals, dense.jac_evals);
     assert_eq!(err, err_dense);
     assert!(err < 2e-4, "error {err:e}");
 }

@@ -498,8 +498,11 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         }
         self.jac.fill(0.0);
         let pattern = self.model.jacobian_pattern();
-        if self.analytic && !pattern.is_empty() && pattern.len() == self.sparse_vals.len() {
+        if self.analytic && !pattern.is_empty() {
+            // (sized in `new`; resizing allocates only if the model's
+            // pattern, fixed by contract, changed length)
             let vals = &mut self.sparse_vals;
+            vals.resize(pattern.len(), 0.0);
             if self.model.jacobian_sparse(t, x, z, &self.modes, vals) {
                 for (&(i, j), v) in pattern.iter().zip(vals.iter()) {
                     if i < nn && j < nn {

@@ -244,46 +244,34 @@ pub enum SolverError {
 }
 
 impl SolverError {
-    /// Time at which the error happened.
-    pub fn t(&self) -> f64 {
+    /// `(t, h, variable)` of every variant but [`SolverError::Invalid`],
+    /// which has none.
+    fn place(&self) -> Option<(f64, f64, &str)> {
         match self {
-            SolverError::StepSizeUnderflow { t, .. }
-            | SolverError::TooManyFailures { t, .. }
-            | SolverError::SingularMatrix { t, .. }
-            | SolverError::NonFinite { t, .. }
-            | SolverError::MaxSteps { t, .. }
-            | SolverError::InconsistentInitialization { t, .. }
-            | SolverError::EventIteration { t, .. } => *t,
-            SolverError::Invalid(_) => f64::NAN,
+            SolverError::StepSizeUnderflow { t, h, variable }
+            | SolverError::TooManyFailures { t, h, variable, .. }
+            | SolverError::SingularMatrix { t, h, variable }
+            | SolverError::NonFinite { t, h, variable }
+            | SolverError::MaxSteps { t, h, variable, .. }
+            | SolverError::InconsistentInitialization { t, h, variable, .. }
+            | SolverError::EventIteration { t, h, variable, .. } => Some((*t, *h, variable)),
+            SolverError::Invalid(_) => None,
         }
+    }
+
+    /// Time at which the error happened (NaN for invalid input).
+    pub fn t(&self) -> f64 {
+        self.place().map_or(f64::NAN, |p| p.0)
     }
 
     /// Step size at which the error happened (NaN for invalid input).
     pub fn h(&self) -> f64 {
-        match self {
-            SolverError::StepSizeUnderflow { h, .. }
-            | SolverError::TooManyFailures { h, .. }
-            | SolverError::SingularMatrix { h, .. }
-            | SolverError::NonFinite { h, .. }
-            | SolverError::MaxSteps { h, .. }
-            | SolverError::InconsistentInitialization { h, .. }
-            | SolverError::EventIteration { h, .. } => *h,
-            SolverError::Invalid(_) => f64::NAN,
-        }
+        self.place().map_or(f64::NAN, |p| p.1)
     }
 
     /// Name of the worst-offending variable (empty for invalid input).
     pub fn variable(&self) -> &str {
-        match self {
-            SolverError::StepSizeUnderflow { variable, .. }
-            | SolverError::TooManyFailures { variable, .. }
-            | SolverError::SingularMatrix { variable, .. }
-            | SolverError::NonFinite { variable, .. }
-            | SolverError::MaxSteps { variable, .. }
-            | SolverError::InconsistentInitialization { variable, .. }
-            | SolverError::EventIteration { variable, .. } => variable,
-            SolverError::Invalid(_) => "",
-        }
+        self.place().map_or("", |p| p.2)
     }
 }
 
