@@ -55,6 +55,9 @@ pub enum MethodArg {
     Ndf,
     /// backward differentiation formulas
     Bdf,
+    /// Radau IIA of order 5 (L-stable; for tight tolerances on lightly
+    /// damped modes)
+    Radau5,
 }
 
 /// The index of the settable parameter `name`, or an error listing close matches.
@@ -170,6 +173,7 @@ pub fn simulation_options(
                 method: match a.method {
                     Some(MethodArg::Ndf) => crate::Method::Ndf,
                     Some(MethodArg::Bdf) => crate::Method::Bdf,
+                    Some(MethodArg::Radau5) => crate::Method::Radau5,
                     None => default.method,
                 },
                 ..default

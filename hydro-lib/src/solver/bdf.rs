@@ -74,7 +74,10 @@ use nalgebra::{DMatrix, DVector};
 
 use super::linear::{DenseLu, LinearSolver};
 use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
-use super::{wrms, Method, SolverError, SolverOptions, Stats};
+use super::stepper::{
+    checked_tolerances, clip_step, eval_checked, initial_step, min_step, JacobianWork, Stepper,
+};
+use super::{Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
 
 /// Highest order.
@@ -274,12 +277,8 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     dcor: Vec<f64>,
     ynew: Vec<f64>,
     fbuf: Vec<f64>,
-    fbase: Vec<f64>,
     ytmp: Vec<f64>,
-    /// the finite-difference Jacobian's perturbed point
-    yfd: Vec<f64>,
-    /// the values of the sparse Jacobian (pattern order)
-    sparse_vals: Vec<f64>,
+    jac_work: JacobianWork,
     rhs: DVector<f64>,
     newton: NewtonSettings,
     /// statistics
@@ -330,35 +329,12 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         let n = model.n_states();
         let nz = model.n_algebraic();
         let nn = n + nz;
-        let mut rtol = vec![0.0; nn];
-        let mut atol = vec![0.0; nn];
-        for i in 0..nn {
-            rtol[i] = opts.rtol.get(i);
-            atol[i] = opts.atol.get(i);
-            let valid = rtol[i] >= 0.0
-                && atol[i] >= 0.0
-                && rtol[i] + atol[i] > 0.0
-                && rtol[i].is_finite()
-                && atol[i].is_finite();
-            if !valid {
-                return Err(SolverError::Invalid(format!(
-                    "tolerances of `{}` must be finite, non-negative and not both zero \
-                     (rtol {}, atol {}); vector tolerances need {} entries",
-                    unknown_name(model, i),
-                    rtol[i],
-                    atol[i],
-                    nn
-                )));
-            }
-        }
+        let (rtol, atol) = checked_tolerances(model, opts)?;
         if !(1..=MAX_ORDER).contains(&opts.max_order) {
             return Err(SolverError::Invalid(format!(
                 "max_order must be in 1..=5, got {}",
                 opts.max_order
             )));
-        }
-        if opts.max_step.is_nan() || opts.max_step <= 0.0 {
-            return Err(SolverError::Invalid("max_step must be positive".into()));
         }
         let mut gamma = [0.0; MAX_ORDER + 2];
         let mut alpha = [0.0; MAX_ORDER + 2];
@@ -412,10 +388,8 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             dcor: vec![0.0; nn],
             ynew: vec![0.0; nn],
             fbuf: vec![0.0; nn],
-            fbase: vec![0.0; nn],
             ytmp: vec![0.0; nn],
-            yfd: vec![0.0; nn],
-            sparse_vals: vec![0.0; model.jacobian_pattern().len()],
+            jac_work: JacobianWork::new(model),
             rhs: DVector::zeros(nn),
             newton: NewtonSettings {
                 tol: if opts.newton_tol > 0.0 {
@@ -468,76 +442,21 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
     /// Evaluate `[f; g]` at `(t, y)` into `out`; `false` (with the offending
     /// component in `bad`) if not finite.
     pub fn eval_into(&self, t: f64, y: &[f64], out: &mut [f64], bad: &mut usize) -> bool {
-        let (x, z) = y.split_at(self.n);
-        let (f, g) = out.split_at_mut(self.n);
-        self.model.eval(t, x, z, &self.modes, f, g);
-        match out.iter().position(|v| !v.is_finite()) {
-            Some(k) => {
-                *bad = k;
-                false
-            }
-            None => true,
-        }
+        eval_checked(self.model, &self.modes, t, y, out, bad)
     }
 
-    /// Evaluate the Jacobian at `(t, y)` into `self.jac`.
-    fn compute_jacobian(&mut self, t: f64, y_src_is_d0: bool) {
-        self.stats.jac_evals += 1;
-        let nn = self.nn;
-        if y_src_is_d0 {
-            self.ytmp.copy_from_slice(&self.d[..nn]);
-        }
-        self.jac.fill(0.0);
-        let (x, z) = self.ytmp.split_at(self.n);
-        if self.analytic
-            && self
-                .model
-                .jacobian_dense(t, x, z, &self.modes, self.jac.as_mut_slice())
-        {
-            return;
-        }
-        self.jac.fill(0.0);
-        let pattern = self.model.jacobian_pattern();
-        if self.analytic && !pattern.is_empty() {
-            // (sized in `new`; resizing allocates only if the model's
-            // pattern, fixed by contract, changed length)
-            let vals = &mut self.sparse_vals;
-            vals.resize(pattern.len(), 0.0);
-            if self.model.jacobian_sparse(t, x, z, &self.modes, vals) {
-                for (&(i, j), v) in pattern.iter().zip(vals.iter()) {
-                    if i < nn && j < nn {
-                        self.jac[(i, j)] += v;
-                    }
-                }
-                return;
-            }
-        }
-        // finite differences
-        let mut bad = 0;
-        let mut ybuf = std::mem::take(&mut self.yfd);
-        ybuf.copy_from_slice(&self.ytmp);
-        let mut fb = std::mem::take(&mut self.fbase);
-        let mut fp = std::mem::take(&mut self.fbuf);
-        let ok = self.eval_into(t, &ybuf, &mut fb, &mut bad);
-        self.stats.f_evals_jacobian += 1;
-        if ok {
-            let srur = f64::EPSILON.sqrt();
-            for j in 0..nn {
-                let yj = ybuf[j];
-                let inc = srur * yj.abs().max(1e-3 / self.winv[j]).max(1e-10 * srur);
-                ybuf[j] = yj + inc;
-                let inc = ybuf[j] - yj;
-                self.eval_into(t, &ybuf, &mut fp, &mut bad);
-                self.stats.f_evals_jacobian += 1;
-                for i in 0..nn {
-                    self.jac[(i, j)] = (fp[i] - fb[i]) / inc;
-                }
-                ybuf[j] = yj;
-            }
-        }
-        self.fbase = fb;
-        self.fbuf = fp;
-        self.yfd = ybuf;
+    /// Evaluate the Jacobian at `(t, D[0])` into `self.jac`.
+    fn compute_jacobian(&mut self, t: f64) {
+        self.jac_work.evaluate(
+            self.model,
+            &self.modes,
+            self.analytic,
+            t,
+            &self.d[..self.nn],
+            &self.winv,
+            &mut self.jac,
+            &mut self.stats,
+        );
     }
 
     /// Start (or restart after an event) at `(t, y)` with step `h` at order 1.
@@ -607,52 +526,21 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.rate = 1.0;
     }
 
-    /// Initial step size for a start at `(t, y)` towards `t_end` (Hairer,
-    /// Nørsett & Wanner's algorithm on the differential unknowns, for order
-    /// 1, bounded by `max_step` and the distance to `t_end`).
+    /// Initial step size for a start at `(t, y)` towards `t_end` (see
+    /// [`initial_step`]).
     pub fn initial_step(&mut self, t: f64, y: &[f64], t_end: f64) -> f64 {
-        let nn = self.nn;
-        let n = self.n;
-        let span = (t_end - t).abs();
-        let mut w = vec![0.0; nn];
+        let mut w = vec![0.0; self.nn];
         self.weights(y, &mut w);
-        let mut f0 = vec![0.0; nn];
-        let mut bad = 0;
-        self.stats.f_evals += 1;
-        if !self.eval_into(t, y, &mut f0, &mut bad) || n == 0 {
-            return (1e-6 * span).min(self.max_step);
-        }
-        let d0 = wrms(&y[..n], &w[..n]);
-        let d1 = wrms(&f0[..n], &w[..n]);
-        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
-            1e-6
-        } else {
-            0.01 * d0 / d1
-        };
-        let h0 = h0.min(span).min(self.max_step);
-        let mut y1 = y.to_vec();
-        for i in 0..n {
-            y1[i] += h0 * f0[i];
-        }
-        let mut f1 = vec![0.0; nn];
-        self.stats.f_evals += 1;
-        let d2 = if self.eval_into(t + h0, &y1, &mut f1, &mut bad) {
-            let diff: Vec<f64> = (0..n).map(|i| f1[i] - f0[i]).collect();
-            wrms(&diff, &w[..n]) / h0
-        } else {
-            f64::INFINITY
-        };
-        let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
-            (h0 * 1e-3).max(1e-6)
-        } else {
-            (0.01 / d1.max(d2)).sqrt()
-        };
-        let h = (100.0 * h0).min(h1).min(span).min(self.max_step);
-        if h.is_finite() && h > 0.0 {
-            h
-        } else {
-            (1e-6 * span).min(self.max_step)
-        }
+        initial_step(
+            self.model,
+            &self.modes,
+            &w,
+            self.max_step,
+            t,
+            y,
+            t_end,
+            &mut self.stats,
+        )
     }
 
     /// Rescale the difference table for the step size `h·factor`.
@@ -681,10 +569,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             self.n_equal = 0;
         }
         self.h = h;
-    }
-
-    fn hmin(&self, t: f64) -> f64 {
-        16.0 * f64::EPSILON * t.abs().max(self.h_used.abs()).max(f64::MIN_POSITIVE)
     }
 
     fn fail_error(&self, what: Failure, t: f64, failures: usize) -> SolverError {
@@ -730,22 +614,11 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         let mut last_failure = Failure::Convergence;
         loop {
             // --- step size bounds and the stop time
-            let mut h = self.h.min(self.max_step);
-            let remaining = t_stop - self.t;
-            let mut hit_stop = false;
-            if (1.25 * h >= remaining && remaining <= self.max_step) || self.t + h >= t_stop {
-                // stretch (by at most 25 %, never beyond max_step) or cut
-                // the step onto t_stop
-                h = remaining;
-                hit_stop = true;
-            } else if 2.0 * h > remaining {
-                // avoid a sliver of a last step
-                h = 0.5 * remaining;
-            }
+            let (h, hit_stop) = clip_step(self.h, self.max_step, self.t, t_stop);
             if h != self.h {
                 self.set_step(h);
             }
-            if self.h.is_nan() || self.h <= self.hmin(self.t) || !self.h.is_finite() {
+            if self.h.is_nan() || self.h <= min_step(self.t, self.h_used) || !self.h.is_finite() {
                 if failures == 0 {
                     // (no attempt of this step failed: name the unknown
                     // that limited the last accepted one)
@@ -794,7 +667,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 || self.lu_age >= MSBP;
             if need_lu {
                 if !self.have_jac || self.jac_age >= MSBJ {
-                    self.compute_jacobian(self.t, true);
+                    self.compute_jacobian(self.t);
                     self.have_jac = true;
                     self.jac_fresh = true;
                     self.jac_age = 0;
@@ -1258,5 +1131,51 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 *a += p * b;
             }
         }
+    }
+}
+
+impl<M: Model, L: LinearSolver> Stepper for Bdf<'_, M, L> {
+    fn t(&self) -> f64 {
+        self.t
+    }
+    fn t_old(&self) -> f64 {
+        self.t_old
+    }
+    fn h_used(&self) -> f64 {
+        self.h_used
+    }
+    fn h(&self) -> f64 {
+        self.h
+    }
+    fn y(&self) -> &[f64] {
+        Bdf::y(self)
+    }
+    fn modes(&self) -> &[bool] {
+        &self.modes
+    }
+    fn modes_mut(&mut self) -> &mut [bool] {
+        &mut self.modes
+    }
+    fn stats(&self) -> &Stats {
+        &self.stats
+    }
+    fn worst(&mut self) -> usize {
+        self.locate_worst();
+        self.worst
+    }
+    fn initial_step(&mut self, t: f64, y: &[f64], t_end: f64) -> f64 {
+        Bdf::initial_step(self, t, y, t_end)
+    }
+    fn restart(&mut self, t: f64, y: &[f64], h: f64) -> Result<(), SolverError> {
+        Bdf::restart(self, t, y, h)
+    }
+    fn step(&mut self, t_stop: f64) -> Result<(), SolverError> {
+        Bdf::step(self, t_stop)
+    }
+    fn interpolate(&self, tq: f64, out: &mut [f64]) {
+        Bdf::interpolate(self, tq, out)
+    }
+    fn prepare_next(&mut self) {
+        self.select_next()
     }
 }

@@ -9,7 +9,9 @@ use super::bdf::Bdf;
 use super::events::illinois;
 use super::linear::DenseLu;
 use super::newton::{damped_newton, DampedOutcome};
-use super::{SolverError, SolverOptions, Stats};
+use super::radau::Radau5;
+use super::stepper::Stepper;
+use super::{Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
 
 /// Receives the solution at output times and the events.
@@ -32,6 +34,18 @@ pub struct RunSummary {
     pub y: Vec<f64>,
     /// the modes at `t`
     pub modes: Vec<bool>,
+}
+
+impl RunSummary {
+    /// The summary of a run that failed before its first step.
+    fn empty<M: Model>(model: &M, t: f64) -> Self {
+        Self {
+            stats: Stats::default(),
+            t,
+            y: vec![0.0; model.n_states() + model.n_algebraic()],
+            modes: vec![false; model.n_zero_crossings()],
+        }
+    }
 }
 
 /// Solve `g(t, x, z) = 0` for `z` (damped Newton), `x` fixed, `y = [x; z]`;
@@ -189,12 +203,37 @@ fn flip_inconsistent<M: Model>(
 
 // the error carries the partial results by design
 #[allow(clippy::result_large_err)]
-/// Integrate `model` from `t0` to `t_end`, reporting the solution at each of
+/// Integrate `model` from `t0` to `t_end` with the method of `opts`
+/// ([`SolverOptions::method`]), reporting the solution at each of
 /// `output_times` (sorted, within `[t0, t_end]`) to `observer`.
 ///
 /// On failure the error comes with the summary up to the failure (the
 /// observer has seen every output time before it).
 pub fn integrate<M: Model, O: Observer>(
+    model: &M,
+    opts: &SolverOptions,
+    t0: f64,
+    t_end: f64,
+    output_times: &[f64],
+    observer: &mut O,
+) -> Result<RunSummary, (SolverError, RunSummary)> {
+    let made = match opts.method {
+        Method::Bdf | Method::Ndf => Bdf::new(model, opts)
+            .map(|b| integrate_with(b, model, opts, t0, t_end, output_times, observer)),
+        Method::Radau5 => Radau5::new(model, opts)
+            .map(|r| integrate_with(r, model, opts, t0, t_end, output_times, observer)),
+    };
+    made.unwrap_or_else(|e| Err((e, RunSummary::empty(model, t0))))
+}
+
+// the error carries the partial results by design
+#[allow(clippy::result_large_err)]
+/// [`integrate`] with a given method: a [`Bdf`] or [`Radau5`] built with a
+/// linear solver of one's own ([`Bdf::with_linear_solver`],
+/// [`Radau5::with_linear_solvers`]), say. `stepper` must have been made for
+/// `model` and `opts`.
+pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
+    mut bdf: S,
     model: &M,
     opts: &SolverOptions,
     t0: f64,
@@ -234,10 +273,6 @@ pub fn integrate<M: Model, O: Observer>(
         let e = SolverError::Invalid("output times must be sorted and within [t0, t_end]".into());
         return Err((e, summary));
     }
-    let mut bdf = match Bdf::new(model, opts) {
-        Ok(b) => b,
-        Err(e) => return Err((e, summary)),
-    };
     // --- start values, modes and consistent algebraic unknowns
     let mut y = vec![0.0; nn];
     {
@@ -282,7 +317,7 @@ pub fn integrate<M: Model, O: Observer>(
         };
         bail!(e, stats, t0, &y, &modes);
     }
-    bdf.modes.copy_from_slice(&modes);
+    bdf.modes_mut().copy_from_slice(&modes);
     let h0 = match opts.h0 {
         Some(h) if h > 0.0 => h.min(t_end - t0),
         _ => bdf.initial_step(t0, &y, t_end),
@@ -292,7 +327,7 @@ pub fn integrate<M: Model, O: Observer>(
     }
     let mut next_out = 0;
     while next_out < output_times.len() && output_times[next_out] <= t0 {
-        observer.output(t0, &y, &bdf.modes);
+        observer.output(t0, &y, bdf.modes());
         next_out += 1;
     }
     // the relations searched for sign changes (time relations are hit
@@ -320,59 +355,59 @@ pub fn integrate<M: Model, O: Observer>(
     loop {
         iterations += 1;
         // (every iteration takes a step, but bound the loop regardless)
-        if bdf.stats.steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
-            bdf.locate_worst();
+        if bdf.stats().steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
+            let worst = bdf.worst();
             let e = SolverError::MaxSteps {
-                t: bdf.t,
-                h: bdf.h,
+                t: bdf.t(),
+                h: bdf.h(),
                 max_steps: opts.max_steps,
-                variable: unknown_name(model, bdf.worst.min(nn.saturating_sub(1))).to_string(),
+                variable: unknown_name(model, worst.min(nn.saturating_sub(1))).to_string(),
             };
-            let s = merged(&stats, &bdf.stats);
-            let (t, yy, md) = (bdf.t, bdf.y().to_vec(), bdf.modes.clone());
+            let s = merged(&stats, bdf.stats());
+            let (t, yy, md) = (bdf.t(), bdf.y().to_vec(), bdf.modes().to_vec());
             bail!(e, s, t, &yy, &md);
         }
         let t_te = if has_time_relations {
-            model.next_time_event(bdf.t)
+            model.next_time_event(bdf.t())
         } else {
             f64::INFINITY
         };
         let t_stop = t_te.min(t_end);
         if let Err(e) = bdf.step(t_stop) {
-            let s = merged(&stats, &bdf.stats);
-            let (t, yy, md) = (bdf.t, bdf.y().to_vec(), bdf.modes.clone());
+            let s = merged(&stats, bdf.stats());
+            let (t, yy, md) = (bdf.t(), bdf.y().to_vec(), bdf.modes().to_vec());
             bail!(e, s, t, &yy, &md);
         }
-        let (t_old, t_new) = (bdf.t_old, bdf.t);
+        let (t_old, t_new) = (bdf.t_old(), bdf.t());
 
         // --- state events on the interpolant
         let mut te = f64::INFINITY;
         if nzc > 0 {
             {
                 let (x, z) = bdf.y().split_at(n);
-                model.zero_crossings(t_new, x, z, &bdf.modes, &mut zc);
+                model.zero_crossings(t_new, x, z, bdf.modes(), &mut zc);
             }
             let mut have_old = false;
             for &i in &state_relations {
-                let sign = if bdf.modes[i] { 1.0 } else { -1.0 };
+                let sign = if bdf.modes()[i] { 1.0 } else { -1.0 };
                 if sign * zc[i] >= 0.0 {
                     continue;
                 }
                 if !have_old {
                     bdf.interpolate(t_old, &mut ybuf);
                     let (x, z) = ybuf.split_at(n);
-                    model.zero_crossings(t_old, x, z, &bdf.modes, &mut zc_old);
+                    model.zero_crossings(t_old, x, z, bdf.modes(), &mut zc_old);
                     have_old = true;
                 }
                 let s_old = sign * zc_old[i];
-                let tol = 100.0 * f64::EPSILON * (t_new.abs() + bdf.h_used.abs());
+                let tol = 100.0 * f64::EPSILON * (t_new.abs() + bdf.h_used().abs());
                 let tr = if s_old < 0.0 {
                     t_old
                 } else {
                     let (_, tr, evals) = illinois(t_old, s_old, t_new, sign * zc[i], tol, |tau| {
                         bdf.interpolate(tau, &mut yb);
                         let (x, z) = yb.split_at(n);
-                        model.zero_crossings(tau, x, z, &bdf.modes, &mut zbuf);
+                        model.zero_crossings(tau, x, z, bdf.modes(), &mut zbuf);
                         sign * zbuf[i]
                     });
                     let _ = evals;
@@ -387,7 +422,7 @@ pub fn integrate<M: Model, O: Observer>(
         while next_out < output_times.len() && output_times[next_out] <= t_out_limit {
             let tq = output_times[next_out];
             bdf.interpolate(tq, &mut ybuf);
-            observer.output(tq, &ybuf, &bdf.modes);
+            observer.output(tq, &ybuf, bdf.modes());
             next_out += 1;
         }
         let time_event = !state_event && t_new == t_te && t_te <= t_end;
@@ -407,16 +442,16 @@ pub fn integrate<M: Model, O: Observer>(
                     .unwrap_or_default();
                 let e = SolverError::EventIteration {
                     t: tev,
-                    h: bdf.h_used,
+                    h: bdf.h_used(),
                     variable: name,
                 };
-                let s = merged(&stats, &bdf.stats);
+                let s = merged(&stats, bdf.stats());
                 bdf.interpolate(tev, &mut ybuf);
-                let md = bdf.modes.clone();
+                let md = bdf.modes().to_vec();
                 bail!(e, s, tev, &ybuf, &md);
             }
             bdf.interpolate(tev, &mut y);
-            let mut modes = bdf.modes.clone();
+            let mut modes = bdf.modes().to_vec();
             flipped.clear();
             let mut any = false;
             if time_event || time_event_at_te {
@@ -442,7 +477,7 @@ pub fn integrate<M: Model, O: Observer>(
                     if let Err(e) = consistent_z(
                         model,
                         tev,
-                        bdf.h_used,
+                        bdf.h_used(),
                         &mut y,
                         &modes,
                         opts,
@@ -450,7 +485,7 @@ pub fn integrate<M: Model, O: Observer>(
                         false,
                         &mut stats,
                     ) {
-                        let s = merged(&stats, &bdf.stats);
+                        let s = merged(&stats, bdf.stats());
                         bail!(e, s, tev, &y, &modes);
                     }
                     let before = flipped.len();
@@ -465,24 +500,24 @@ pub fn integrate<M: Model, O: Observer>(
                             .unwrap_or_default();
                         let e = SolverError::EventIteration {
                             t: tev,
-                            h: bdf.h_used,
+                            h: bdf.h_used(),
                             variable: name,
                         };
-                        let s = merged(&stats, &bdf.stats);
+                        let s = merged(&stats, bdf.stats());
                         bail!(e, s, tev, &y, &modes);
                     }
                 }
                 stats.events += 1;
                 stats.mode_flips += flipped.len();
                 observer.event(tev, &flipped, time_event || time_event_at_te);
-                bdf.modes.copy_from_slice(&modes);
-                let h_prev = bdf.h_used;
+                bdf.modes_mut().copy_from_slice(&modes);
+                let h_prev = bdf.h_used();
                 let mut h = bdf.initial_step(tev, &y, t_end);
                 if h_prev > 0.0 {
                     h = h.min(h_prev);
                 }
                 if let Err(e) = bdf.restart(tev, &y, h) {
-                    let s = merged(&stats, &bdf.stats);
+                    let s = merged(&stats, bdf.stats());
                     bail!(e, s, tev, &y, &modes);
                 }
                 if tev >= t_end {
@@ -494,23 +529,23 @@ pub fn integrate<M: Model, O: Observer>(
                 // from the end of the step
             }
         }
-        if bdf.t >= t_end {
+        if bdf.t() >= t_end {
             break;
         }
-        bdf.select_next();
+        bdf.prepare_next();
     }
     // outputs exactly at t_end not yet reported
     while next_out < output_times.len() {
         let tq = output_times[next_out];
-        bdf.interpolate(tq.min(bdf.t), &mut ybuf);
-        observer.output(tq, &ybuf, &bdf.modes);
+        bdf.interpolate(tq.min(bdf.t()), &mut ybuf);
+        observer.output(tq, &ybuf, bdf.modes());
         next_out += 1;
     }
-    let mut s = merged(&stats, &bdf.stats);
+    let mut s = merged(&stats, bdf.stats());
     s.wall_time = start_clock.elapsed();
     summary.stats = s;
-    summary.t = bdf.t;
+    summary.t = bdf.t();
     summary.y.copy_from_slice(bdf.y());
-    summary.modes.copy_from_slice(&bdf.modes);
+    summary.modes.copy_from_slice(bdf.modes());
     Ok(summary)
 }

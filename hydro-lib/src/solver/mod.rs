@@ -19,6 +19,8 @@ pub mod driver;
 pub mod events;
 pub mod linear;
 pub mod newton;
+pub mod radau;
+pub mod stepper;
 
 use std::time::Duration;
 
@@ -57,6 +59,10 @@ pub enum Method {
     /// numerical differentiation formulas (Klopfenstein–Shampine), as
     /// `ode15s` uses by default
     Ndf,
+    /// the three-stage Radau IIA method of order 5 (A- and L-stable; see
+    /// [`radau`]): for tight tolerances on lightly damped stiff modes,
+    /// where BDF of high order is not stable
+    Radau5,
 }
 
 /// Options of the integrator.
@@ -66,9 +72,9 @@ pub struct SolverOptions {
     pub rtol: Tolerance,
     /// absolute tolerance
     pub atol: Tolerance,
-    /// largest order, 1..=5
+    /// largest order of BDF/NDF, 1..=5
     pub max_order: usize,
-    /// BDF or NDF
+    /// the method: BDF, NDF or Radau IIA
     pub method: Method,
     /// largest step size
     pub max_step: f64,
