@@ -87,48 +87,60 @@ fn line(
 
 /// Best of `reps` runs (wall time), counters of the last.
 fn run_testset<M: Model>(p: &Problem<M>, atol_factor: f64) {
+    let variants = [
+        ("hydro", hydro::Method::Ndf),
+        ("hydro-radau5", hydro::Method::Radau5),
+    ];
     for rtol in rtols() {
         let atol = rtol * atol_factor;
-        let opts = SimulationOptions {
-            t0: 0.0,
-            t_end: p.t_end,
-            output: OutputTimes::Times(vec![p.t_end]),
-            solver: SolverOptions {
-                rtol: Tolerance::Scalar(rtol),
-                atol: Tolerance::Scalar(atol),
-                ..Default::default()
-            },
-        };
-        let mut best = f64::INFINITY;
-        let mut last = None;
-        for _ in 0..reps(5) {
-            let start = Instant::now();
-            let r = measured(|| simulate(&p.model, &opts));
-            best = best.min(start.elapsed().as_secs_f64() * 1e3);
-            last = Some(r);
-        }
-        match last {
-            Some(Ok(tr)) => {
-                let y = &tr.final_state;
-                let s = &tr.stats;
-                line(
-                    p.name,
-                    "hydro",
-                    rtol,
-                    (scd(y, &p.reference), mescd(y, &p.reference, rtol, atol)),
-                    s.steps,
-                    s.rejected_error_test + s.rejected_convergence,
-                    s.f_evals + s.f_evals_jacobian,
-                    s.jac_evals,
-                    s.lu_factorizations,
-                    best,
-                );
+        for (name, method) in variants {
+            if std::env::var("VARIANT").is_ok_and(|v| v != name) {
+                continue;
             }
-            Some(Err((e, _))) => println!("{:<10} hydro        {rtol:>6.0e} FAILED: {e}", p.name),
-            None => {}
+            let opts = SimulationOptions {
+                t0: 0.0,
+                t_end: p.t_end,
+                output: OutputTimes::Times(vec![p.t_end]),
+                solver: SolverOptions {
+                    rtol: Tolerance::Scalar(rtol),
+                    atol: Tolerance::Scalar(atol),
+                    method,
+                    ..Default::default()
+                },
+            };
+            let mut best = f64::INFINITY;
+            let mut last = None;
+            for _ in 0..reps(5) {
+                let start = Instant::now();
+                let r = measured(|| simulate(&p.model, &opts));
+                best = best.min(start.elapsed().as_secs_f64() * 1e3);
+                last = Some(r);
+            }
+            match last {
+                Some(Ok(tr)) => {
+                    let y = &tr.final_state;
+                    let s = &tr.stats;
+                    line(
+                        p.name,
+                        name,
+                        rtol,
+                        (scd(y, &p.reference), mescd(y, &p.reference, rtol, atol)),
+                        s.steps,
+                        s.rejected_error_test + s.rejected_convergence,
+                        s.f_evals + s.f_evals_jacobian,
+                        s.jac_evals,
+                        s.lu_factorizations,
+                        best,
+                    );
+                }
+                Some(Err((e, _))) => println!("{:<10} {name:<14} {rtol:>6.0e} FAILED: {e}", p.name),
+                None => {}
+            }
         }
         #[cfg(feature = "diffsol")]
-        peer::run_testset(p, rtol, atol);
+        if std::env::var("VARIANT").is_err() {
+            peer::run_testset(p, rtol, atol);
+        }
     }
 }
 
@@ -266,8 +278,9 @@ fn run_fig16() {
         .collect();
     // the defaults (NDF, Newton tolerance 0.02), BDF proper, and the loose
     // Newton tolerance of CVODE-like settings for comparison
-    let variants: [(&str, hydro::Method, f64, bool); 4] = [
+    let variants: [(&str, hydro::Method, f64, bool); 5] = [
         ("hydro", hydro::Method::Ndf, 0.02, false),
+        ("hydro-radau5", hydro::Method::Radau5, 0.02, false),
         ("hydro-stld", hydro::Method::Ndf, 0.02, true),
         ("hydro-bdf", hydro::Method::Bdf, 0.02, false),
         ("hydro-nt0.2", hydro::Method::Ndf, 0.2, false),

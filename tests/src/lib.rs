@@ -13,6 +13,16 @@ pub fn run_problem<M: hydro::Model>(
     rtol: f64,
     atol: f64,
 ) -> Result<(Vec<f64>, hydro::Stats), hydro::SolverError> {
+    run_problem_with(p, rtol, atol, SolverOptions::default().method)
+}
+
+/// [`run_problem`] with the given method.
+pub fn run_problem_with<M: hydro::Model>(
+    p: &problems::Problem<M>,
+    rtol: f64,
+    atol: f64,
+    method: hydro::Method,
+) -> Result<(Vec<f64>, hydro::Stats), hydro::SolverError> {
     let opts = SimulationOptions {
         t0: 0.0,
         t_end: p.t_end,
@@ -20,6 +30,7 @@ pub fn run_problem<M: hydro::Model>(
         solver: SolverOptions {
             rtol: Tolerance::Scalar(rtol),
             atol: Tolerance::Scalar(atol),
+            method,
             ..Default::default()
         },
     };

@@ -2,6 +2,8 @@
 //! convergence order of the BDF formulas at fixed order and step.
 
 use hydro::solver::bdf::Bdf;
+use hydro::solver::radau::Radau5;
+use hydro::solver::stepper::Stepper;
 use hydro::{simulate, Method, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
 
 /// `y' = A y` with `A = [[-a, w, 0], [-w, -a, 0], [0, 0, -lambda]]`: a damped
@@ -92,6 +94,20 @@ fn run_model<M: Model>(
     atol: Tolerance,
     analytic: bool,
 ) -> ([f64; 3], hydro::Stats) {
+    let method = SolverOptions::default().method;
+    run_model_with(model, m, output, rtol, atol, analytic, method)
+}
+
+/// [`run_model`] with the given method.
+fn run_model_with<M: Model>(
+    model: &M,
+    m: &Linear,
+    output: OutputTimes,
+    rtol: Tolerance,
+    atol: Tolerance,
+    analytic: bool,
+    method: Method,
+) -> ([f64; 3], hydro::Stats) {
     let opts = SimulationOptions {
         t0: 0.0,
         t_end: 10.0,
@@ -100,6 +116,7 @@ fn run_model<M: Model>(
             rtol,
             atol,
             analytic_jacobian: analytic,
+            method,
             ..Default::default()
         },
     };
@@ -188,14 +205,31 @@ fn linear_system_error_follows_the_tolerance() {
         w: 2.0,
         lambda: 1e4,
     };
-    let mut last = f64::INFINITY;
-    for rtol in [1e-4, 1e-6, 1e-8] {
-        let (err, stats) = run_linear(&m, rtol, true);
-        println!("rtol {rtol:e}: max error {err:e}, {} steps", stats.steps);
-        // global error within a modest multiple of the tolerance
-        assert!(err < 200.0 * rtol, "rtol {rtol:e}: error {err:e}");
-        assert!(err < last, "error must fall with the tolerance");
-        last = err;
+    for method in [Method::Ndf, Method::Radau5] {
+        let mut last = f64::INFINITY;
+        for rtol in [1e-4, 1e-6, 1e-8] {
+            let (worst, stats) = run_model_with(
+                &m,
+                &m,
+                OutputTimes::Intervals(100),
+                Tolerance::Scalar(rtol),
+                Tolerance::Scalar(rtol * 1e-3),
+                true,
+                method,
+            );
+            let err = worst.into_iter().fold(0.0, f64::max);
+            println!(
+                "{method:?} rtol {rtol:e}: max error {err:e} (dense output included), {} steps",
+                stats.steps
+            );
+            // global error within a modest multiple of the tolerance
+            assert!(
+                err < 200.0 * rtol,
+                "{method:?} rtol {rtol:e}: error {err:e}"
+            );
+            assert!(err < last, "error must fall with the tolerance");
+            last = err;
+        }
     }
 }
 
@@ -329,6 +363,40 @@ fn fixed_step_error(method: Method, k: usize, h: f64) -> f64 {
         assert_eq!(bdf.k_used, k);
     }
     (bdf.y()[0] - bdf.t.cos()).abs()
+}
+
+/// Global error at t = 1 of Radau IIA at constant step `h`.
+fn radau_fixed_step_error(h: f64) -> f64 {
+    let model = Forced;
+    let opts = SolverOptions {
+        method: Method::Radau5,
+        ..Default::default()
+    };
+    let mut radau = match Radau5::new(&model, &opts) {
+        Ok(r) => r,
+        Err(e) => panic!("{e}"),
+    };
+    radau.fixed_step = true;
+    if let Err(e) = radau.restart(0.0, &[1.0], h) {
+        panic!("{e}");
+    }
+    let steps = (1.0 / h).round() as usize;
+    for _ in 0..steps {
+        if let Err(e) = radau.step(f64::INFINITY) {
+            panic!("{e}");
+        }
+        assert!((radau.h_used - h).abs() < 1e-15);
+    }
+    (radau.y()[0] - radau.t.cos()).abs()
+}
+
+#[test]
+fn radau_iia_converges_at_order_5() {
+    let e1 = radau_fixed_step_error(1.0 / 10.0);
+    let e2 = radau_fixed_step_error(1.0 / 20.0);
+    let order = (e1 / e2).log2();
+    println!("Radau IIA: error {e1:e} -> {e2:e}, observed order {order:.2}");
+    assert!((order - 5.0).abs() < 0.3, "observed order {order:.2}");
 }
 
 #[test]

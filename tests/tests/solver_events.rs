@@ -1,9 +1,12 @@
 //! Events: a body falling onto a stiff stop, a piecewise-linear force,
 //! simultaneous events and time events, against closed forms.
 
-use hydro::{simulate, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
+use hydro::{simulate, Method, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
 
-fn opts(t_end: f64, rtol: f64) -> SimulationOptions {
+/// Every test runs with both families of methods.
+const METHODS: [Method; 2] = [Method::Ndf, Method::Radau5];
+
+fn opts(t_end: f64, rtol: f64, method: Method) -> SimulationOptions {
     SimulationOptions {
         t0: 0.0,
         t_end,
@@ -11,6 +14,7 @@ fn opts(t_end: f64, rtol: f64) -> SimulationOptions {
         solver: SolverOptions {
             rtol: Tolerance::Scalar(rtol),
             atol: Tolerance::Scalar(rtol * 1e-2),
+            method,
             ..Default::default()
         },
     }
@@ -69,12 +73,19 @@ impl Model for Bouncer {
 
 #[test]
 fn falling_body_on_a_stiff_stop() {
+    for method in METHODS {
+        falling_body_on_a_stiff_stop_with(method);
+    }
+}
+
+fn falling_body_on_a_stiff_stop_with(method: Method) {
+    println!("{method:?}");
     let b = Bouncer {
         h0: 1.0,
         k: 1e7,
         m: 1.0,
     };
-    let tr = match simulate(&b, &opts(1.5, 1e-10)) {
+    let tr = match simulate(&b, &opts(1.5, 1e-10, method)) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };
@@ -150,7 +161,14 @@ impl Model for PiecewiseLinear {
 
 #[test]
 fn piecewise_linear_force_event_times() {
-    let tr = match simulate(&PiecewiseLinear, &opts(10.0, 1e-8)) {
+    for method in METHODS {
+        piecewise_linear_force_event_times_with(method);
+    }
+}
+
+fn piecewise_linear_force_event_times_with(method: Method) {
+    println!("{method:?}");
+    let tr = match simulate(&PiecewiseLinear, &opts(10.0, 1e-8, method)) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };
@@ -170,13 +188,14 @@ fn piecewise_linear_force_event_times() {
     let x_end = 1.0 - 2f64.sqrt() * (10.0 - t4) + 0.5 * (10.0 - t4).powi(2);
     let x_end_sim = tr.last("x").unwrap_or(f64::NAN);
     assert!((x_end_sim - x_end).abs() < 1e-5, "{x_end_sim} vs {x_end}");
-    // the method starts at order 1 and restarts at order 1 after each
-    // event, where it stays for at least two steps (k + 1 steps before an
-    // order change): at least two order-1 steps per start, 10 here, where
-    // one start alone would give about 4 (on a quadratic nothing else
-    // lowers the order)
+    // BDF starts at order 1 and restarts at order 1 after each event,
+    // where it stays for at least two steps (k + 1 steps before an order
+    // change): at least two order-1 steps per start, 10 here, where one
+    // start alone would give about 4 (on a quadratic nothing else lowers
+    // the order). (Radau IIA is a one-step method: it has no order to
+    // restart.)
     assert!(
-        tr.stats.order_steps[0] >= 2 * (tr.stats.events + 1),
+        method == Method::Radau5 || tr.stats.order_steps[0] >= 2 * (tr.stats.events + 1),
         "order-1 steps {:?} for {} events",
         tr.stats.order_steps,
         tr.stats.events
@@ -243,7 +262,14 @@ impl Model for Simultaneous {
 
 #[test]
 fn simultaneous_and_time_events() {
-    let tr = match simulate(&Simultaneous, &opts(3.0, 1e-8)) {
+    for method in METHODS {
+        simultaneous_and_time_events_with(method);
+    }
+}
+
+fn simultaneous_and_time_events_with(method: Method) {
+    println!("{method:?}");
+    let tr = match simulate(&Simultaneous, &opts(3.0, 1e-8, method)) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };
@@ -316,7 +342,14 @@ impl Model for DaeJump {
 
 #[test]
 fn dae_algebraic_unknown_is_reinitialized_at_events() {
-    let tr = match simulate(&DaeJump, &opts(2.0, 1e-8)) {
+    for method in METHODS {
+        dae_algebraic_unknown_is_reinitialized_at_events_with(method);
+    }
+}
+
+fn dae_algebraic_unknown_is_reinitialized_at_events_with(method: Method) {
+    println!("{method:?}");
+    let tr = match simulate(&DaeJump, &opts(2.0, 1e-8, method)) {
         Ok(t) => t,
         Err((e, _)) => panic!("{e}"),
     };

@@ -1,14 +1,20 @@
 //! Failure paths: typed errors with t, h and the variable, and the
 //! trajectory up to the failure.
 
-use hydro::{simulate, Model, OutputTimes, SimulationOptions, SolverError, SolverOptions};
+use hydro::{simulate, Method, Model, OutputTimes, SimulationOptions, SolverError, SolverOptions};
 
-fn opts(t_end: f64) -> SimulationOptions {
+/// Every test runs with both families of methods.
+const METHODS: [Method; 2] = [Method::Ndf, Method::Radau5];
+
+fn opts(t_end: f64, method: Method) -> SimulationOptions {
     SimulationOptions {
         t0: 0.0,
         t_end,
         output: OutputTimes::Intervals(100),
-        solver: SolverOptions::default(),
+        solver: SolverOptions {
+            method,
+            ..SolverOptions::default()
+        },
     }
 }
 
@@ -49,7 +55,14 @@ impl Model for NanAfterHalf {
 
 #[test]
 fn nan_model_fails_with_non_finite() {
-    let (err, tr) = match simulate(&NanAfterHalf, &opts(1.0)) {
+    for method in METHODS {
+        nan_model_fails_with_non_finite_with(method);
+    }
+}
+
+fn nan_model_fails_with_non_finite_with(method: Method) {
+    println!("{method:?}");
+    let (err, tr) = match simulate(&NanAfterHalf, &opts(1.0, method)) {
         Ok(_) => panic!("a NaN model must fail"),
         Err(v) => v,
     };
@@ -103,7 +116,14 @@ impl Model for NanInThird {
 
 #[test]
 fn non_finite_failure_names_the_state_whose_derivative_is_nan() {
-    let (err, _) = match simulate(&NanInThird, &opts(1.0)) {
+    for method in METHODS {
+        non_finite_failure_names_the_state_whose_derivative_is_nan_with(method);
+    }
+}
+
+fn non_finite_failure_names_the_state_whose_derivative_is_nan_with(method: Method) {
+    println!("{method:?}");
+    let (err, _) = match simulate(&NanInThird, &opts(1.0, method)) {
         Ok(_) => panic!("a NaN model must fail"),
         Err(v) => v,
     };
@@ -129,7 +149,14 @@ impl Model for BlowUp {
 
 #[test]
 fn blow_up_underflows_the_step_size() {
-    let (err, tr) = match simulate(&BlowUp, &opts(2.0)) {
+    for method in METHODS {
+        blow_up_underflows_the_step_size_with(method);
+    }
+}
+
+fn blow_up_underflows_the_step_size_with(method: Method) {
+    println!("{method:?}");
+    let (err, tr) = match simulate(&BlowUp, &opts(2.0, method)) {
         Ok(_) => panic!("a blow-up must fail"),
         Err(v) => v,
     };
@@ -143,8 +170,12 @@ fn blow_up_underflows_the_step_size() {
     assert!((err.t() - 1.0).abs() < 1e-3, "t = {}", err.t());
     assert!(err.h() > 0.0 && err.h() < 1e-12, "h = {}", err.h());
     assert_eq!(err.variable(), "y");
-    // outputs at 0, 0.02, …, 0.98 were recorded, none at or after 1
-    assert_eq!(tr.len(), 50);
+    // every output time up to the failure was recorded, none after it:
+    // 0, 0.02, …, 0.98 (and 1.0 where the numerical pole lies just
+    // beyond the exact one)
+    let due = (0..=100).filter(|&i| 0.02 * i as f64 <= err.t()).count();
+    assert!((50..=51).contains(&due), "t = {}", err.t());
+    assert_eq!(tr.len(), due);
 }
 
 /// `y' = 0` up to t = 0.5, then `y' = 1e4`: a jump that no zero-crossing
@@ -164,9 +195,16 @@ impl Model for UnreportedJump {
 
 #[test]
 fn too_many_failures_on_one_step_are_reported() {
+    for method in METHODS {
+        too_many_failures_on_one_step_are_reported_with(method);
+    }
+}
+
+fn too_many_failures_on_one_step_are_reported_with(method: Method) {
+    println!("{method:?}");
     // the step across the jump fails the error test; at most two failures
     // per step stop the run there, before the step could shrink onto it
-    let mut o = opts(1.0);
+    let mut o = opts(1.0, method);
     o.solver.max_failures = 2;
     let (err, tr) = match simulate(&UnreportedJump, &o) {
         Ok(_) => panic!("two failures per step cannot cross the jump"),
@@ -228,9 +266,22 @@ impl Model for SqrtDecay {
 
 #[test]
 fn a_nan_in_a_trial_step_shrinks_the_step_not_the_run() {
+    for method in METHODS {
+        a_nan_in_a_trial_step_shrinks_the_step_not_the_run_with(method);
+    }
+}
+
+fn a_nan_in_a_trial_step_shrinks_the_step_not_the_run_with(method: Method) {
+    println!("{method:?}");
     // towards t = 2 the solution approaches 0 and Newton iterates of the
     // longer trial steps overshoot below it, where sqrt gives NaN
-    let mut o = opts(1.99);
+    // (Radau's extrapolated starting values overshoot only closer to 2)
+    let t_end = if method == Method::Radau5 {
+        1.9999
+    } else {
+        1.99
+    };
+    let mut o = opts(t_end, method);
     o.solver.rtol = hydro::Tolerance::Scalar(1e-3);
     o.solver.atol = hydro::Tolerance::Scalar(1e-6);
     let model = SqrtDecay::default();
@@ -252,7 +303,7 @@ fn a_nan_in_a_trial_step_shrinks_the_step_not_the_run() {
             tr.row(i)[0]
         );
     }
-    assert!((tr.t[tr.len() - 1] - 1.99).abs() < 1e-12);
+    assert!((tr.t[tr.len() - 1] - t_end).abs() < 1e-12);
 }
 
 /// The sizes and names of a DAE with one state `x` and one algebraic
@@ -301,7 +352,14 @@ impl Model for NoConsistentZ {
 
 #[test]
 fn inconsistent_dae_start_is_reported() {
-    let (err, tr) = match simulate(&NoConsistentZ, &opts(1.0)) {
+    for method in METHODS {
+        inconsistent_dae_start_is_reported_with(method);
+    }
+}
+
+fn inconsistent_dae_start_is_reported_with(method: Method) {
+    println!("{method:?}");
+    let (err, tr) = match simulate(&NoConsistentZ, &opts(1.0, method)) {
         Ok(_) => panic!("no consistent start exists"),
         Err(v) => v,
     };
@@ -319,7 +377,14 @@ fn inconsistent_dae_start_is_reported() {
 
 #[test]
 fn max_steps_returns_the_partial_trajectory() {
-    let mut o = opts(1.0);
+    for method in METHODS {
+        max_steps_returns_the_partial_trajectory_with(method);
+    }
+}
+
+fn max_steps_returns_the_partial_trajectory_with(method: Method) {
+    println!("{method:?}");
+    let mut o = opts(1.0, method);
     o.solver.max_steps = 5;
     let (err, tr) = match simulate(&BlowUp, &o) {
         Ok(_) => panic!("5 steps cannot reach the end"),
@@ -336,7 +401,14 @@ fn max_steps_returns_the_partial_trajectory() {
 
 #[test]
 fn invalid_tolerances_are_rejected() {
-    let mut o = opts(1.0);
+    for method in METHODS {
+        invalid_tolerances_are_rejected_with(method);
+    }
+}
+
+fn invalid_tolerances_are_rejected_with(method: Method) {
+    println!("{method:?}");
+    let mut o = opts(1.0, method);
     o.solver.rtol = hydro::Tolerance::Vector(vec![1e-6, 1e-6]);
     o.solver.atol = hydro::Tolerance::Scalar(-1.0);
     match simulate(&BlowUp, &o) {
@@ -378,7 +450,14 @@ impl Model for LosesItsAlgebraicVariable {
 
 #[test]
 fn singular_iteration_matrix_is_reported() {
-    let mut o = opts(2.0);
+    for method in METHODS {
+        singular_iteration_matrix_is_reported_with(method);
+    }
+}
+
+fn singular_iteration_matrix_is_reported_with(method: Method) {
+    println!("{method:?}");
+    let mut o = opts(2.0, method);
     // many steps, so that the Jacobian is re-evaluated (every 50 steps) at
     // a point past t = 0.5
     o.solver.max_step = 0.005;

@@ -2,19 +2,30 @@
 //! finite differences, and the spec's coarse figures for Fig16.
 
 use hydro::model::jacobian_fd_deviation;
-use hydro::{simulate, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
+use hydro::{simulate, Method, Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance};
 use hydro_tests::lifting_spec::LiftingSystem;
 
 fn run(model: &LiftingSystem, rtol: f64) -> hydro::Trajectory {
+    let atol = Tolerance::Vector(vec![
+        1.0, 1.0, 1.0, 1e-9, 1e-6, 1.0, 1e-7, 1e-6, 1.0, 1e-7, 1e-6,
+    ]);
+    run_with(model, rtol, atol, SolverOptions::default().method)
+}
+
+fn run_with(
+    model: &LiftingSystem,
+    rtol: f64,
+    atol: Tolerance,
+    method: Method,
+) -> hydro::Trajectory {
     let opts = SimulationOptions {
         t0: 0.0,
         t_end: 5.0,
         output: OutputTimes::Intervals(500),
         solver: SolverOptions {
             rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Vector(vec![
-                1.0, 1.0, 1.0, 1e-9, 1e-6, 1.0, 1e-7, 1e-6, 1.0, 1e-7, 1e-6,
-            ]),
+            atol,
+            method,
             ..Default::default()
         },
     };
@@ -119,6 +130,52 @@ fn fig16_matches_the_spec_figures() {
         .count();
     println!("upward crossings of {mid:.3e} in 4 s: {ups}");
     assert!((25..=55).contains(&ups), "{ups} oscillations in 4 s");
+}
+
+/// The ranges of the 11 states over a trajectory.
+fn ranges(tr: &hydro::Trajectory) -> Vec<f64> {
+    (0..11)
+        .map(|j| {
+            let (lo, hi) = (0..tr.len())
+                .map(|i| tr.row(i)[j])
+                .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(v), b.max(v)));
+            (hi - lo).max(1e-12)
+        })
+        .collect()
+}
+
+/// Two different methods, each at a tight tolerance (atol a fraction
+/// rtol of each state's range), agree on the whole Fig16 trajectory: every
+/// state within 1e-5 of its range at all 501 output times (dense output
+/// included), with the same events.
+#[test]
+fn fig16_radau_and_bdf_agree() {
+    let m = LiftingSystem::fig16();
+    let range = ranges(&run(&m, 1e-6));
+    let rtol = 1e-9;
+    let atol = || Tolerance::Vector(range.iter().map(|r| rtol * r).collect());
+    let ndf = run_with(&m, rtol, atol(), Method::Ndf);
+    let radau = run_with(&m, rtol, atol(), Method::Radau5);
+    assert_eq!(ndf.len(), radau.len());
+    assert_eq!(radau.stats.events, 5, "{:?}", radau.events);
+    for (a, b) in ndf.events.iter().zip(&radau.events) {
+        assert_eq!(a.relations, b.relations);
+        assert!((a.t - b.t).abs() < 1e-7, "event at {} against {}", a.t, b.t);
+    }
+    let mut worst = (0.0f64, 0, 0);
+    for (j, r) in range.iter().enumerate() {
+        for i in 0..ndf.len() {
+            let d = (radau.row(i)[j] - ndf.row(i)[j]).abs() / r;
+            if d > worst.0 {
+                worst = (d, i, j);
+            }
+        }
+    }
+    println!(
+        "largest difference {:.2e} of the range (state {}, t = {}); steps NDF {} Radau {}",
+        worst.0, worst.2, ndf.t[worst.1], ndf.stats.steps, radau.stats.steps
+    );
+    assert!(worst.0 < 1e-5, "difference {:.2e}", worst.0);
 }
 
 #[test]

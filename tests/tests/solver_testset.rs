@@ -8,19 +8,36 @@
 //! bounds the local error, and the global error of a long run
 //! accumulates it.
 //! Robertson's runs also check the work counters against their meaning.
+//!
+//! Every problem is also solved by Radau IIA ([`Method::Radau5`]), with
+//! its own thresholds set the same way. It reaches the digits its
+//! tolerance asks for where BDF falls short (at 1e-6: HIRES 6.7, OREGO
+//! 7.3, van der Pol 8.4), except Pollution at a loose absolute tolerance
+//! (5.6 digits at atol 1e-6, against components of 1e-7).
 
+use hydro::Method;
 use hydro_tests::problems::{self, mescd, scd, Problem};
-use hydro_tests::run_problem;
+use hydro_tests::run_problem_with;
 
 fn check<M: hydro::Model>(p: &Problem<M>, rtol: f64, atol: f64, min_scd: f64) -> hydro::Stats {
-    let (y, stats) = match run_problem(p, rtol, atol) {
+    check_with(p, rtol, atol, min_scd, Method::Ndf)
+}
+
+fn check_with<M: hydro::Model>(
+    p: &Problem<M>,
+    rtol: f64,
+    atol: f64,
+    min_scd: f64,
+    method: Method,
+) -> hydro::Stats {
+    let (y, stats) = match run_problem_with(p, rtol, atol, method) {
         Ok(v) => v,
         Err(e) => panic!("{} at rtol {rtol:e}: {e}", p.name),
     };
     let s = scd(&y, &p.reference);
     let m = mescd(&y, &p.reference, rtol, atol);
     println!(
-        "{:10} rtol {:7.0e}: scd {:5.2} mescd {:5.2} steps {:5} rejected {}+{} f {} jac {} lu {}",
+        "{:10} {method:?} rtol {:7.0e}: scd {:5.2} mescd {:5.2} steps {:5} rejected {}+{} f {} jac {} lu {}",
         p.name,
         rtol,
         s,
@@ -34,7 +51,7 @@ fn check<M: hydro::Model>(p: &Problem<M>, rtol: f64, atol: f64, min_scd: f64) ->
     );
     assert!(
         m >= min_scd,
-        "{}: mescd {m:.2} < {min_scd} at rtol {rtol:e} (scd {s:.2}, y = {y:?})",
+        "{} ({method:?}): mescd {m:.2} < {min_scd} at rtol {rtol:e} (scd {s:.2}, y = {y:?})",
         p.name
     );
     stats
@@ -57,6 +74,8 @@ fn robertson_ode() {
     assert!(stats.f_evals >= stats.newton_iterations, "{stats:?}");
     assert!(stats.wall_time > std::time::Duration::ZERO, "{stats:?}");
     check(&p, 1e-10, 1e-14, 9.25);
+    check_with(&p, 1e-7, 1e-11, 9.75, Method::Radau5);
+    check_with(&p, 1e-10, 1e-14, 13.0, Method::Radau5);
 }
 
 #[test]
@@ -64,6 +83,8 @@ fn robertson_dae() {
     let p = problems::robertson::dae();
     check(&p, 1e-7, 1e-11, 6.5);
     check(&p, 1e-10, 1e-14, 9.25);
+    check_with(&p, 1e-7, 1e-11, 10.0, Method::Radau5);
+    check_with(&p, 1e-10, 1e-14, 13.0, Method::Radau5);
 }
 
 #[test]
@@ -71,6 +92,8 @@ fn van_der_pol_stiff() {
     let p = problems::vdpol::problem();
     check(&p, 1e-6, 1e-6, 4.25);
     check(&p, 1e-9, 1e-9, 7.0);
+    check_with(&p, 1e-6, 1e-6, 7.75, Method::Radau5);
+    check_with(&p, 1e-9, 1e-9, 11.5, Method::Radau5);
 }
 
 #[test]
@@ -78,6 +101,8 @@ fn hires() {
     let p = problems::hires::problem();
     check(&p, 1e-6, 1e-6, 4.25);
     check(&p, 1e-9, 1e-9, 7.0);
+    check_with(&p, 1e-6, 1e-6, 6.0, Method::Radau5);
+    check_with(&p, 1e-9, 1e-9, 10.0, Method::Radau5);
 }
 
 #[test]
@@ -85,6 +110,8 @@ fn pollution() {
     let p = problems::pollution::problem();
     check(&p, 1e-6, 1e-6, 5.0);
     check(&p, 1e-9, 1e-9, 7.5);
+    check_with(&p, 1e-6, 1e-6, 5.0, Method::Radau5);
+    check_with(&p, 1e-9, 1e-9, 10.0, Method::Radau5);
 }
 
 #[test]
@@ -92,6 +119,8 @@ fn orego() {
     let p = problems::orego::problem();
     check(&p, 1e-6, 1e-6, 3.75);
     check(&p, 1e-9, 1e-9, 6.5);
+    check_with(&p, 1e-6, 1e-6, 6.75, Method::Radau5);
+    check_with(&p, 1e-9, 1e-9, 10.25, Method::Radau5);
 }
 
 #[test]
@@ -99,4 +128,6 @@ fn chemical_akzo_nobel_dae() {
     let p = problems::akzo::problem();
     check(&p, 1e-6, 1e-6, 6.0);
     check(&p, 1e-9, 1e-9, 8.0);
+    check_with(&p, 1e-6, 1e-6, 8.0, Method::Radau5);
+    check_with(&p, 1e-9, 1e-9, 11.25, Method::Radau5);
 }
