@@ -12,9 +12,11 @@
 //! reference run), `ERR_AT` (also print where each Fig16 run's largest
 //! error is: output instant and state), `NEWTON_TOL` (the corrector
 //! tolerance of every hydro variant, for experiments), `MAX_ORDER` (their
-//! highest order). Without `VARIANT`, a ladder of hydro runs (four
-//! tolerances per decade) gives the comparison with diffsol at equal
-//! achieved error, the measure the wall-time aim is about. The measured
+//! highest order). Every test-set problem runs with NDF (`hydro`) and
+//! Radau IIA (`hydro-radau5`). Without `VARIANT`, a ladder of runs of each
+//! (four tolerances per decade) gives the comparison with diffsol's wall
+//! time and CVODE's published steps at equal achieved error, the measure
+//! the aims are about. The measured
 //! runs go through `measured`, so that `valgrind --tool=callgrind
 //! --toggle-collect='*measured*'` counts the instructions of those alone.
 
@@ -325,14 +327,14 @@ fn run_fig16() {
 }
 
 /// One Fig16 variant of hydro at `rtol`: prints its row, returns the
-/// achieved error and the best wall time in ms.
+/// achieved error, the best wall time in ms and the steps.
 fn fig16_hydro(
     model: &LiftingSystem,
     name: &str,
     rtol: f64,
     opts: &SimulationOptions,
     reference: &hydro::Trajectory,
-) -> Option<(f64, f64)> {
+) -> Option<(f64, f64, f64)> {
     let mut best = f64::INFINITY;
     let mut last = None;
     for _ in 0..reps(3) {
@@ -356,7 +358,7 @@ fn fig16_hydro(
                 s.order_steps,
                 s.events
             );
-            Some((err, best))
+            Some((err, best, s.steps as f64))
         }
         Some(Err((e, _))) => {
             println!("fig16      {name:<12} {rtol:>6.0e} FAILED: {e}");
@@ -366,10 +368,27 @@ fn fig16_hydro(
     }
 }
 
-/// The comparison at equal achieved error that the wall-time aim is about:
-/// hydro (the defaults) runs on a ladder of tolerances, four per decade, and
-/// its wall time at each peer run's achieved error is interpolated (log-log,
-/// between the two ladder runs whose errors bracket it).
+/// CVODE's Fig16 runs as the issue states them: (rtol, achieved error,
+/// steps). CVODE is not run here; its figures are the published ones.
+const CVODE_FIG16: [(f64, f64, f64); 2] = [(1e-6, 7.9e-4, 13.7e3), (1e-8, 1.0e-5, 25.7e3)];
+
+/// `y` at `x` by log-log interpolation between the two points of
+/// `(x, y)` (sorted by falling `x`) that bracket it.
+fn at_error(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    points.windows(2).find_map(|w| {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        (x0 >= x && x >= x1 && x0 > x1).then(|| {
+            let s = (x.ln() - x0.ln()) / (x1.ln() - x0.ln());
+            (y0.ln() + s * (y1.ln() - y0.ln())).exp()
+        })
+    })
+}
+
+/// The comparison at equal achieved error that the aims are about: each
+/// hydro method (NDF, the default, and Radau IIA) runs on a ladder of
+/// tolerances, four per decade; its wall time at each diffsol run's
+/// achieved error, and its steps at each of CVODE's, are interpolated
+/// (log-log, between the two ladder runs whose errors bracket it).
 fn equal_error(
     model: &LiftingSystem,
     ranges: &[f64],
@@ -378,37 +397,51 @@ fn equal_error(
 ) {
     let lo = peers.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
     let hi = peers.iter().map(|p| p.0).fold(0.0, f64::max);
-    // from 3× looser than the loosest to 10× tighter than the tightest
-    // (hydro is less accurate than diffsol at equal rtol near 1e-8)
+    // from 30× looser than the loosest to 10× tighter than the tightest
+    // (NDF is less accurate than diffsol at equal rtol near 1e-8, Radau
+    // more accurate)
     let mut ladder = Vec::new();
-    let mut e = (3.0 * hi).log10();
+    let mut e = (30.0 * hi).log10();
     while e >= (lo / 10.0).log10() - 1e-9 {
         ladder.push(10f64.powf(e));
         e -= 0.25;
     }
-    println!("fig16 hydro on a ladder of tolerances, for the comparison at equal error:");
-    let mut points = Vec::new();
-    for &rtol in &ladder {
-        if let Some(p) = fig16_hydro(model, "hydro", rtol, &fig16_opts(rtol, ranges), reference) {
-            points.push(p);
+    for (name, method) in [
+        ("hydro", hydro::Method::Ndf),
+        ("hydro-radau5", hydro::Method::Radau5),
+    ] {
+        println!("fig16 {name} on a ladder of tolerances, for the comparison at equal error:");
+        let mut points = Vec::new();
+        for &rtol in &ladder {
+            let mut opts = fig16_opts(rtol, ranges);
+            opts.solver.method = method;
+            if let Some(p) = fig16_hydro(model, name, rtol, &opts, reference) {
+                points.push(p);
+            }
         }
-    }
-    for &(rtol, err, ms) in peers {
-        let at = points.windows(2).find_map(|w| {
-            let ((e0, t0), (e1, t1)) = (w[0], w[1]);
-            (e0 >= err && err >= e1 && e0 > e1).then(|| {
-                let s = (err.ln() - e0.ln()) / (e1.ln() - e0.ln());
-                (t0.ln() + s * (t1.ln() - t0.ln())).exp()
-            })
-        });
-        match at {
-            Some(t) => println!(
-                "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): hydro {t:.3} ms, diffsol {ms:.3} ms, ratio {:.2}",
-                t / ms
-            ),
-            None => println!(
-                "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): outside hydro's ladder"
-            ),
+        let wall: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.1)).collect();
+        let steps: Vec<(f64, f64)> = points.iter().map(|p| (p.0, p.2)).collect();
+        for &(rtol, err, ms) in peers {
+            match at_error(&wall, err) {
+                Some(t) => println!(
+                    "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): {name} {t:.3} ms, diffsol {ms:.3} ms, ratio {:.2}",
+                    t / ms
+                ),
+                None => println!(
+                    "fig16 at equal error {err:.2e} (diffsol's at rtol {rtol:.0e}): outside {name}'s ladder"
+                ),
+            }
+        }
+        for (rtol, err, cvode) in CVODE_FIG16 {
+            match at_error(&steps, err) {
+                Some(n) => println!(
+                    "fig16 at equal error {err:.2e} (CVODE's at rtol {rtol:.0e}, published): {name} {n:.0} steps, CVODE {cvode:.0}, ratio {:.2}",
+                    n / cvode
+                ),
+                None => println!(
+                    "fig16 at equal error {err:.2e} (CVODE's at rtol {rtol:.0e}): outside {name}'s ladder"
+                ),
+            }
         }
     }
 }

@@ -219,6 +219,189 @@ fn solve_general(n: usize, lu: &[f64], inv: &[f64], piv: &[usize], b: &mut [f64]
     }
 }
 
+/// A factor-once, solve-many solver for complex systems `(R + iI) x = b`,
+/// with the matrix and the vectors split into real and imaginary parts
+/// (the complex system of Radau IIA).
+pub trait ComplexLinearSolver {
+    /// Factor `re + i·im` (square, of one size). Returns `Err(k)` if the
+    /// matrix is singular, with `k` the column where it broke down.
+    fn factor(&mut self, re: &DMatrix<f64>, im: &DMatrix<f64>) -> Result<(), usize>;
+
+    /// Overwrite `(br, bi)` with the solution for the last factored matrix
+    /// (NaN if the last factorization failed). Must not allocate.
+    fn solve_in_place(&self, br: &mut [f64], bi: &mut [f64]);
+}
+
+/// Dense complex LU with partial pivoting (on `|re| + |im|`, as LAPACK's
+/// `izamax`), in place, allocation-free after the first factorization of a
+/// given size; a copy of the kernels per size up to 16, as [`DenseLu`].
+#[derive(Debug, Default, Clone)]
+pub struct ComplexDenseLu {
+    n: usize,
+    re: Vec<f64>,
+    im: Vec<f64>,
+    /// reciprocals of the diagonal of U
+    inv_re: Vec<f64>,
+    inv_im: Vec<f64>,
+    piv: Vec<usize>,
+    ok: bool,
+}
+
+impl ComplexDenseLu {
+    /// A solver with no factorization yet.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+impl ComplexLinearSolver for ComplexDenseLu {
+    fn factor(&mut self, re: &DMatrix<f64>, im: &DMatrix<f64>) -> Result<(), usize> {
+        let n = re.nrows();
+        if im.nrows() != n || re.ncols() != n || im.ncols() != n {
+            self.ok = false;
+            return Err(0);
+        }
+        self.n = n;
+        self.re.clear();
+        self.re.extend_from_slice(re.as_slice());
+        self.im.clear();
+        self.im.extend_from_slice(im.as_slice());
+        self.inv_re.resize(n, 0.0);
+        self.inv_im.resize(n, 0.0);
+        self.piv.resize(n, 0);
+        self.ok = false;
+        let f = &mut ComplexFactors {
+            re: &mut self.re,
+            im: &mut self.im,
+            inv_re: &mut self.inv_re,
+            inv_im: &mut self.inv_im,
+            piv: &mut self.piv,
+        };
+        macro_rules! fixed {
+            ($($k:literal)*) => {
+                match n {
+                    $($k => complex_factor_core($k, f),)*
+                    _ => complex_factor_core(n, f),
+                }
+            };
+        }
+        fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)?;
+        self.ok = true;
+        Ok(())
+    }
+
+    fn solve_in_place(&self, br: &mut [f64], bi: &mut [f64]) {
+        let n = self.n;
+        if !self.ok || br.len() != n || bi.len() != n {
+            br.fill(f64::NAN);
+            bi.fill(f64::NAN);
+            return;
+        }
+        macro_rules! fixed {
+            ($($k:literal)*) => {
+                match n {
+                    $($k => complex_solve_core($k, self, br, bi),)*
+                    _ => complex_solve_core(n, self, br, bi),
+                }
+            };
+        }
+        fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16);
+    }
+}
+
+/// The parts of a [`ComplexDenseLu`] a factorization writes.
+struct ComplexFactors<'a> {
+    re: &'a mut [f64],
+    im: &'a mut [f64],
+    inv_re: &'a mut [f64],
+    inv_im: &'a mut [f64],
+    piv: &'a mut [usize],
+}
+
+/// In-place complex LU of the column-major `n × n` matrix (inlined per
+/// constant `n`, so that the loops unroll).
+#[inline(always)]
+fn complex_factor_core(n: usize, f: &mut ComplexFactors) -> Result<(), usize> {
+    let (re, im) = (&mut f.re[..n * n], &mut f.im[..n * n]);
+    for k in 0..n {
+        let mut p = k;
+        let mut best = -1.0;
+        for i in k..n {
+            let v = re[i + k * n].abs() + im[i + k * n].abs();
+            if v > best {
+                best = v;
+                p = i;
+            }
+        }
+        if best == 0.0 || !best.is_finite() {
+            return Err(k);
+        }
+        f.piv[k] = p;
+        if p != k {
+            for j in 0..n {
+                re.swap(k + j * n, p + j * n);
+                im.swap(k + j * n, p + j * n);
+            }
+        }
+        let (dr, di) = (re[k + k * n], im[k + k * n]);
+        let d2 = dr * dr + di * di;
+        let (ir, ii) = (dr / d2, -di / d2);
+        f.inv_re[k] = ir;
+        f.inv_im[k] = ii;
+        for i in k + 1..n {
+            let (a, b) = (re[i + k * n], im[i + k * n]);
+            re[i + k * n] = a * ir - b * ii;
+            im[i + k * n] = a * ii + b * ir;
+        }
+        for j in k + 1..n {
+            let (ar, ai) = (re[k + j * n], im[k + j * n]);
+            if ar == 0.0 && ai == 0.0 {
+                continue;
+            }
+            for i in k + 1..n {
+                let (lr, li) = (re[i + k * n], im[i + k * n]);
+                re[i + j * n] -= lr * ar - li * ai;
+                im[i + j * n] -= lr * ai + li * ar;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `b ← A⁻¹ b` from the factors of a [`ComplexDenseLu`] (inlined per
+/// constant `n`).
+#[inline(always)]
+fn complex_solve_core(n: usize, lu: &ComplexDenseLu, br: &mut [f64], bi: &mut [f64]) {
+    let (re, im) = (&lu.re[..n * n], &lu.im[..n * n]);
+    let (br, bi) = (&mut br[..n], &mut bi[..n]);
+    for (k, &p) in lu.piv[..n].iter().enumerate() {
+        if p != k {
+            br.swap(k, p);
+            bi.swap(k, p);
+        }
+    }
+    for j in 0..n {
+        let (xr, xi) = (br[j], bi[j]);
+        for i in j + 1..n {
+            let (lr, li) = (re[i + j * n], im[i + j * n]);
+            br[i] -= lr * xr - li * xi;
+            bi[i] -= lr * xi + li * xr;
+        }
+    }
+    for j in (0..n).rev() {
+        let (ir, ii) = (lu.inv_re[j], lu.inv_im[j]);
+        let (yr, yi) = (br[j], bi[j]);
+        let (xr, xi) = (yr * ir - yi * ii, yr * ii + yi * ir);
+        br[j] = xr;
+        bi[j] = xi;
+        for i in 0..j {
+            let (ur, ui) = (re[i + j * n], im[i + j * n]);
+            br[i] -= ur * xr - ui * xi;
+            bi[i] -= ur * xi + ui * xr;
+        }
+    }
+}
+
 /// nalgebra's dense LU with partial pivoting (allocates a copy of the
 /// matrix per factorization).
 #[derive(Debug, Default)]
@@ -304,6 +487,46 @@ mod tests {
                 assert!((b1[i] - b2[i]).abs() < 1e-9 * (1.0 + x[i].abs()));
             }
         }
+    }
+
+    #[test]
+    fn complex_lu_solves_the_real_form() {
+        // (R + iI) x = b against the real form [[R, -I], [I, R]] [xr; xi]
+        for n in [2, 3, 11, 20] {
+            let (r, i) = (matrix(n, 7), matrix(n, 11));
+            let mut big = DMatrix::zeros(2 * n, 2 * n);
+            for c in 0..n {
+                for k in 0..n {
+                    big[(k, c)] = r[(k, c)];
+                    big[(k + n, c + n)] = r[(k, c)];
+                    big[(k, c + n)] = -i[(k, c)];
+                    big[(k + n, c)] = i[(k, c)];
+                }
+            }
+            let b: Vec<f64> = (0..2 * n).map(|k| (k as f64 * 0.37).sin()).collect();
+            let mut real = NalgebraLu::new();
+            assert!(real.factor(&big).is_ok());
+            let mut want = DVector::from_vec(b.clone());
+            real.solve_in_place(&mut want);
+            let mut lu = ComplexDenseLu::new();
+            assert!(lu.factor(&r, &i).is_ok());
+            let (mut br, mut bi) = (b[..n].to_vec(), b[n..].to_vec());
+            lu.solve_in_place(&mut br, &mut bi);
+            for k in 0..n {
+                assert!(
+                    (br[k] - want[k]).abs() < 1e-10 * (1.0 + want[k].abs()),
+                    "n {n}"
+                );
+                assert!((bi[k] - want[k + n]).abs() < 1e-10 * (1.0 + want[k + n].abs()));
+            }
+        }
+        // singular: a zero column
+        let z = DMatrix::zeros(3, 3);
+        let mut lu = ComplexDenseLu::new();
+        assert_eq!(lu.factor(&z, &z), Err(0));
+        let (mut br, mut bi) = (vec![1.0; 3], vec![1.0; 3]);
+        lu.solve_in_place(&mut br, &mut bi);
+        assert!(br.iter().chain(&bi).all(|v| v.is_nan()));
     }
 
     #[test]

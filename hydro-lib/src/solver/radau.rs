@@ -23,16 +23,16 @@
 //!   decoupled by the eigenvectors `T` of `A⁻¹` (one real eigenvalue `γ`,
 //!   one pair `α ± iβ`): with `W = (T⁻¹ ⊗ I) Z` it solves one real system
 //!   `(γ/h·M − J)` and one complex system `((α + iβ)/h·M − J)` per
-//!   iteration. The complex system is solved as its real form of twice the
-//!   size, `[[aM − J, −bM], [bM, aM − J]]`, so that any
-//!   [`LinearSolver`] serves both.
+//!   iteration, the real one by a [`LinearSolver`], the complex one by a
+//!   [`ComplexLinearSolver`] (a dense complex LU by default: half the work
+//!   of its real form of twice the size).
 //! * **Newton control.** The convergence rate `θ` of successive corrections
 //!   predicts the error after the remaining iterations; the iteration stops
 //!   when `θ/(1−θ)·‖ΔW‖ ≤ κ`, and the step is cut at once when the
 //!   prediction says it cannot converge in the iterations left. Starting
 //!   values extrapolate the last step's collocation polynomial.
 //! * **Jacobian and LU reuse.** The Jacobian is re-evaluated at the start of
-//!   a step unless the last iteration converged fast (`θ ≤ 0.001`), and
+//!   a step unless the last iteration converged fast (`θ ≤ 0.03`), and
 //!   after 50 steps at the latest; the two
 //!   factorizations are kept while `h` is (a new step size within a factor
 //!   1–1.2 of the old one is not taken when the Jacobian is reused, to keep
@@ -68,7 +68,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::linear::{DenseLu, LinearSolver};
+use super::linear::{ComplexDenseLu, ComplexLinearSolver, DenseLu, LinearSolver};
 use super::newton::largest_weighted;
 use super::stepper::{
     checked_tolerances, clip_step, eval_checked, initial_step, min_step, JacobianWork, Stepper,
@@ -82,9 +82,14 @@ const MAX_NEWTON: usize = 7;
 const SAFETY: f64 = 0.9;
 /// Largest step size reduction after a failed error test.
 const MAX_REDUCTION: f64 = 5.0;
-/// Re-use the Jacobian for the next step if the last iteration converged at
-/// least this fast.
-const THETA_REUSE: f64 = 0.001;
+/// Re-use the Jacobian (and, at an unchanged step, both factorizations)
+/// for the next step if the last iteration converged at least this fast.
+/// Hairer's default is 0.001 and his advice is to raise it where the
+/// Jacobian is costly; here the factorizations are what costs. On Fig16
+/// at rtol 1e-6: 0.03 takes 5 % more steps than 0.001 and 6 % fewer
+/// instructions (callgrind, 133M against 141M); 0.1 takes 12 % more steps
+/// and 6 % more instructions.
+const THETA_REUSE: f64 = 0.03;
 /// Re-evaluate a reused Jacobian after this many steps at the latest (as
 /// BDF does), so that no Jacobian lives on from a far-away point.
 const MAX_JAC_AGE: usize = 50;
@@ -266,7 +271,8 @@ enum Failure {
 }
 
 /// The Radau IIA integrator state.
-pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu> {
+pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu, C: ComplexLinearSolver = ComplexDenseLu>
+{
     model: &'m M,
     n: usize,
     nn: usize,
@@ -323,13 +329,15 @@ pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu> {
     /// steps since the Jacobian was evaluated
     jac_age: usize,
     e1: DMatrix<f64>,
-    e2: DMatrix<f64>,
+    e2_re: DMatrix<f64>,
+    e2_im: DMatrix<f64>,
     lu1: L,
-    lu2: L,
+    lu2: C,
     /// the step size the factorizations were made for (NaN: none)
     lu_h: f64,
     r1: DVector<f64>,
-    r2: DVector<f64>,
+    r2_re: Vec<f64>,
+    r2_im: Vec<f64>,
     theta: f64,
     faccon: f64,
     /// the next step is the first after a (re)start
@@ -341,22 +349,21 @@ pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu> {
     err_acc: f64,
 }
 
-impl<'m, M: Model> Radau5<'m, M, DenseLu> {
-    /// An integrator with the dense LU.
+impl<'m, M: Model> Radau5<'m, M, DenseLu, ComplexDenseLu> {
+    /// An integrator with the dense LUs.
     pub fn new(model: &'m M, opts: &SolverOptions) -> Result<Self, SolverError> {
-        Self::with_linear_solvers(model, opts, DenseLu::new(), DenseLu::new())
+        Self::with_linear_solvers(model, opts, DenseLu::new(), ComplexDenseLu::new())
     }
 }
 
-impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
-    /// An integrator with the given linear solvers: `real` for the
-    /// `N × N` real system, `complex` for the `2N × 2N` real form of the
-    /// complex one.
+impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> {
+    /// An integrator with the given linear solvers: `real` for the real
+    /// `N × N` system, `complex` for the complex one.
     pub fn with_linear_solvers(
         model: &'m M,
         opts: &SolverOptions,
         real: L,
-        complex: L,
+        complex: C,
     ) -> Result<Self, SolverError> {
         let n = model.n_states();
         let nn = n + model.n_algebraic();
@@ -408,12 +415,14 @@ impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
             jac_needed: true,
             jac_age: 0,
             e1: DMatrix::zeros(nn, nn),
-            e2: DMatrix::zeros(2 * nn, 2 * nn),
+            e2_re: DMatrix::zeros(nn, nn),
+            e2_im: DMatrix::zeros(nn, nn),
             lu1: real,
             lu2: complex,
             lu_h: f64::NAN,
             r1: DVector::zeros(nn),
-            r2: DVector::zeros(2 * nn),
+            r2_re: vec![0.0; nn],
+            r2_im: vec![0.0; nn],
             theta: 1.0,
             faccon: 1.0,
             first: true,
@@ -467,16 +476,14 @@ impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
                 let jv = self.jac[(i, j)];
                 let m = if i == j && i < n { 1.0 } else { 0.0 };
                 self.e1[(i, j)] = fac1 * m - jv;
-                self.e2[(i, j)] = a * m - jv;
-                self.e2[(i + nn, j + nn)] = a * m - jv;
-                self.e2[(i, j + nn)] = -b * m;
-                self.e2[(i + nn, j)] = b * m;
+                self.e2_re[(i, j)] = a * m - jv;
+                self.e2_im[(i, j)] = b * m;
             }
         }
         self.stats.lu_factorizations += 2;
         self.lu_h = f64::NAN;
         self.lu1.factor(&self.e1)?;
-        self.lu2.factor(&self.e2).map_err(|k| k % nn.max(1))?;
+        self.lu2.factor(&self.e2_re, &self.e2_im)?;
         self.lu_h = h;
         Ok(())
     }
@@ -523,16 +530,16 @@ impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
                 let m = if i < n { 1.0 } else { 0.0 };
                 let (w0, w1, w2) = (self.w[i], self.w[nn + i], self.w[2 * nn + i]);
                 self.r1[i] = g[0] - m * fac1 * w0;
-                self.r2[i] = g[1] - m * (a * w1 - b * w2);
-                self.r2[nn + i] = g[2] - m * (b * w1 + a * w2);
+                self.r2_re[i] = g[1] - m * (a * w1 - b * w2);
+                self.r2_im[i] = g[2] - m * (b * w1 + a * w2);
             }
             self.lu1.solve_in_place(&mut self.r1);
-            self.lu2.solve_in_place(&mut self.r2);
+            self.lu2.solve_in_place(&mut self.r2_re, &mut self.r2_im);
             self.stats.newton_iterations += 1;
             let mut sum = 0.0;
             for i in 0..nn {
                 let wi = self.winv[i];
-                let (d0, d1, d2) = (self.r1[i] * wi, self.r2[i] * wi, self.r2[nn + i] * wi);
+                let (d0, d1, d2) = (self.r1[i] * wi, self.r2_re[i] * wi, self.r2_im[i] * wi);
                 sum += d0 * d0 + d1 * d1 + d2 * d2;
             }
             let dyno = (sum * scale).sqrt();
@@ -565,8 +572,8 @@ impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
             dyno_old = dyno.max(f64::EPSILON);
             for i in 0..nn {
                 self.w[i] += self.r1[i];
-                self.w[nn + i] += self.r2[i];
-                self.w[2 * nn + i] += self.r2[nn + i];
+                self.w[nn + i] += self.r2_re[i];
+                self.w[2 * nn + i] += self.r2_im[i];
                 let wi = [self.w[i], self.w[nn + i], self.w[2 * nn + i]];
                 for s in 0..3 {
                     self.z[s * nn + i] = (0..3).map(|k| tab.t[s][k] * wi[k]).sum();
@@ -657,7 +664,7 @@ impl<'m, M: Model, L: LinearSolver> Radau5<'m, M, L> {
     }
 }
 
-impl<M: Model, L: LinearSolver> Stepper for Radau5<'_, M, L> {
+impl<M: Model, L: LinearSolver, C: ComplexLinearSolver> Stepper for Radau5<'_, M, L, C> {
     fn t(&self) -> f64 {
         self.t
     }
