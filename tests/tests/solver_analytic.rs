@@ -470,3 +470,141 @@ fn max_step_bounds_every_step_including_the_last_before_a_stop() {
     // the bound was reached, so the test exercises it
     assert!(longest > 0.99 * max_step, "longest step {longest}");
 }
+
+/// `x' = -x`, `0 = z - sin 5t`: an algebraic unknown the states do not
+/// depend on. Its values between the steps come from the interpolant, and
+/// its accuracy there must be controlled too (events are located on it).
+struct DrivenAlgebraic;
+
+impl Model for DrivenAlgebraic {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_algebraic(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        2
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn algebraic_name(&self, _i: usize) -> &str {
+        "z"
+    }
+    fn output_name(&self, i: usize) -> &str {
+        ["x", "z"][i]
+    }
+    fn start(&self, x: &mut [f64], z: &mut [f64]) {
+        x[0] = 1.0;
+        z[0] = 0.0;
+    }
+    fn eval(&self, t: f64, x: &[f64], z: &[f64], _m: &[bool], f: &mut [f64], g: &mut [f64]) {
+        f[0] = -x[0];
+        g[0] = z[0] - (5.0 * t).sin();
+    }
+    fn jacobian_dense(&self, _t: f64, _x: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        // column-major [x, z] × [x, z]
+        j.copy_from_slice(&[-1.0, 0.0, 0.0, 1.0]);
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+        y[1] = z[0];
+    }
+}
+
+#[test]
+fn an_algebraic_unknown_the_states_ignore_is_still_accurate_between_steps() {
+    for method in [Method::Ndf, Method::Radau5] {
+        for rtol in [1e-4, 1e-7] {
+            let opts = SimulationOptions {
+                t0: 0.0,
+                t_end: 10.0,
+                output: OutputTimes::Intervals(1000),
+                solver: SolverOptions {
+                    rtol: Tolerance::Scalar(rtol),
+                    atol: Tolerance::Scalar(rtol),
+                    method,
+                    ..Default::default()
+                },
+            };
+            let tr = match simulate(&DrivenAlgebraic, &opts) {
+                Ok(t) => t,
+                Err((e, _)) => panic!("{e}"),
+            };
+            let (mut ex, mut ez) = (0.0f64, 0.0f64);
+            for i in 0..tr.len() {
+                let t = tr.t[i];
+                ex = ex.max((tr.row(i)[0] - (-t).exp()).abs());
+                ez = ez.max((tr.row(i)[1] - (5.0 * t).sin()).abs());
+            }
+            println!(
+                "{method:?} rtol {rtol:e}: x error {ex:.2e}, z error {ez:.2e}, {} steps",
+                tr.stats.steps
+            );
+            assert!(ex < 100.0 * rtol, "{method:?} {rtol:e}: x error {ex:e}");
+            assert!(ez < 100.0 * rtol, "{method:?} {rtol:e}: z error {ez:e}");
+        }
+    }
+}
+
+/// `x' = -x + sin 5t`.
+struct SineDriven;
+
+impl Model for SineDriven {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        1
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn output_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        x[0] = 1.0;
+    }
+    fn eval(&self, t: f64, x: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        f[0] = -x[0] + (5.0 * t).sin();
+    }
+    fn jacobian_dense(&self, _t: f64, _x: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        j[0] = -1.0;
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+    }
+}
+
+/// A failed step that ended on the stop time is retried shorter, not
+/// stretched back onto the stop and failed again until the run gives up
+/// (Radau's cut after a narrow failure is milder than the stretch of
+/// 1.25): every one of 200 end times is reached, at three tolerances.
+#[test]
+fn every_end_time_is_reached() {
+    for method in [Method::Ndf, Method::Radau5] {
+        for rtol in [1e-3, 1e-6, 1e-9] {
+            for k in 0..200 {
+                let t_end = 1.0 + 0.005 * k as f64 + 1e-4;
+                let opts = SimulationOptions {
+                    t0: 0.0,
+                    t_end,
+                    output: OutputTimes::Times(vec![t_end]),
+                    solver: SolverOptions {
+                        rtol: Tolerance::Scalar(rtol),
+                        atol: Tolerance::Scalar(rtol),
+                        method,
+                        ..Default::default()
+                    },
+                };
+                if let Err((e, _)) = simulate(&SineDriven, &opts) {
+                    panic!("{method:?} rtol {rtol:e}, t_end {t_end}: {e}");
+                }
+            }
+        }
+    }
+}

@@ -490,3 +490,66 @@ fn singular_iteration_matrix_is_reported_with(method: Method) {
     // outputs every 0.02 up to the failure
     assert_eq!(tr.len(), (t / 0.02).floor() as usize + 1);
 }
+
+/// Two states: `a' = 0` and `b'` jumping at t = 0.5 (no zero crossing
+/// reports it): the failure must name `b`, not the first state.
+struct JumpInSecond;
+
+impl Model for JumpInSecond {
+    fn n_states(&self) -> usize {
+        2
+    }
+    fn n_outputs(&self) -> usize {
+        2
+    }
+    fn state_name(&self, i: usize) -> &str {
+        ["a", "b"][i]
+    }
+    fn output_name(&self, i: usize) -> &str {
+        ["a", "b"][i]
+    }
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        x.fill(1.0);
+    }
+    fn eval(&self, t: f64, _y: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        f[0] = 0.0;
+        f[1] = if t > 0.5 { 1e4 } else { 0.0 };
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y.copy_from_slice(x);
+    }
+}
+
+#[test]
+fn too_many_failures_name_the_variable_at_fault() {
+    for method in METHODS {
+        let mut o = opts(1.0, method);
+        o.solver.max_failures = 2;
+        let (err, _) = match simulate(&JumpInSecond, &o) {
+            Ok(_) => panic!("{method:?}: two failures per step cannot cross the jump"),
+            Err(v) => v,
+        };
+        println!("{method:?}: {err}");
+        assert!(
+            matches!(err, SolverError::TooManyFailures { .. }),
+            "{err:?}"
+        );
+        assert_eq!(err.variable(), "b", "{method:?}: {err}");
+    }
+}
+
+#[test]
+fn an_invalid_step_growth_is_rejected() {
+    for method in METHODS {
+        for growth in [f64::NAN, 0.5] {
+            let mut o = opts(1.0, method);
+            o.solver.max_step_growth = growth;
+            match simulate(&BlowUp, &o) {
+                Err((SolverError::Invalid(msg), _)) => {
+                    assert!(msg.contains("max_step_growth"), "{msg}")
+                }
+                other => panic!("{method:?}, growth {growth}: unexpected {other:?}"),
+            }
+        }
+    }
+}

@@ -614,7 +614,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         let mut last_failure = Failure::Convergence;
         loop {
             // --- step size bounds and the stop time
-            let (h, hit_stop) = clip_step(self.h, self.max_step, self.t, t_stop);
+            let (h, hit_stop) = clip_step(self.h, self.max_step, self.t, t_stop, true);
             if h != self.h {
                 self.set_step(h);
             }

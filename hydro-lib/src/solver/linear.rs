@@ -325,8 +325,8 @@ fn complex_factor_core(n: usize, f: &mut ComplexFactors) -> Result<(), usize> {
     let (re, im) = (&mut f.re[..n * n], &mut f.im[..n * n]);
     for k in 0..n {
         let mut p = k;
-        let mut best = -1.0;
-        for i in k..n {
+        let mut best = re[k + k * n].abs() + im[k + k * n].abs();
+        for i in k + 1..n {
             let v = re[i + k * n].abs() + im[i + k * n].abs();
             if v > best {
                 best = v;

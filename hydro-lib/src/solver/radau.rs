@@ -41,7 +41,10 @@
 //!   `f(t₀, y₀)` and the stages, filtered by the real iteration matrix
 //!   (`err = (γ/h·M − J)⁻¹ (f₀ + M·Σ dᵢZᵢ/h)`), which keeps it bounded on
 //!   stiff components; on a first step or after a rejection an estimate
-//!   above 1 is refined once with `f(t₀, y₀ + err)`.
+//!   above 1 is refined once with `f(t₀, y₀ + err)`. An algebraic unknown
+//!   is seen by that estimate only through the states it feeds, so it is
+//!   also checked by the distance of its new value from the last step's
+//!   extrapolation (where that is the larger).
 //! * **Step size.** `h·0.9·err^(−1/4)` (the safety factor shrinking with
 //!   the Newton iterations used) and Gustafsson's predictive controller,
 //!   growth bounded by `max_step_growth`, reduction by at most 0.2 (0.1
@@ -261,6 +264,15 @@ impl Tableau {
     }
 }
 
+/// `v`, with NaN as infinity (a NaN error estimate must fail the test).
+fn not_nan(v: f64) -> f64 {
+    if v.is_nan() {
+        f64::INFINITY
+    } else {
+        v
+    }
+}
+
 /// Why a step attempt was abandoned (for the error message).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Failure {
@@ -342,6 +354,10 @@ pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu, C: ComplexLinearSolve
     faccon: f64,
     /// the next step is the first after a (re)start
     first: bool,
+    /// the starting values extrapolate the last step (else they are 0)
+    have_prediction: bool,
+    /// the extrapolated end-of-step increment `Z₃` of the attempt
+    z_pred: Vec<f64>,
     /// the last attempt was rejected
     reject: bool,
     /// step size and error of the last accepted step (Gustafsson)
@@ -426,6 +442,8 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
             theta: 1.0,
             faccon: 1.0,
             first: true,
+            have_prediction: false,
+            z_pred: vec![0.0; nn],
             reject: false,
             h_acc: 0.0,
             err_acc: 1e-2,
@@ -503,7 +521,9 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
             }
         }
         self.faccon = self.faccon.max(f64::EPSILON).powf(0.8);
-        self.theta = self.theta.abs();
+        // (a solve that converges in one iteration measures no rate: the
+        // last measured one then decides on the Jacobian's reuse, as in
+        // Hairer's code)
         let mut dyno_old = 0.0;
         let mut thq_old = 0.0;
         let scale = 1.0 / (3 * nn.max(1)) as f64;
@@ -545,6 +565,10 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
             let dyno = (sum * scale).sqrt();
             if !dyno.is_finite() {
                 self.err.copy_from_slice(self.r1.as_slice());
+                let r2 = self.r2_re.iter().zip(&self.r2_im);
+                self.worst = (self.r1.iter().position(|v| !v.is_finite()))
+                    .or_else(|| r2.clone().position(|(a, b)| !(a + b).is_finite()))
+                    .unwrap_or(0);
                 return Err((Failure::NonFinite, 0.5));
             }
             if newt > 1 && newt < MAX_NEWTON {
@@ -602,7 +626,8 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
             self.r1[i] = self.f0[i] + self.ftmp[i];
         }
         self.lu1.solve_in_place(&mut self.r1);
-        let mut errn = self.norm(self.r1.as_slice()).max(1e-10);
+        self.algebraic_error();
+        let mut errn = not_nan(self.norm(self.r1.as_slice())).max(1e-10);
         self.err.copy_from_slice(self.r1.as_slice());
         if refine && errn >= 1.0 {
             for i in 0..nn {
@@ -624,7 +649,8 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
                     self.r1[i] = fe[i] + self.ftmp[i];
                 }
                 self.lu1.solve_in_place(&mut self.r1);
-                errn = self.norm(self.r1.as_slice()).max(1e-10);
+                self.algebraic_error();
+                errn = not_nan(self.norm(self.r1.as_slice())).max(1e-10);
                 self.err.copy_from_slice(self.r1.as_slice());
             }
             self.fz = fe;
@@ -649,7 +675,8 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
     /// step's collocation polynomial extrapolated (zero after a restart).
     fn starting_values(&mut self, h: f64) {
         let nn = self.nn;
-        if self.first || self.h_used == 0.0 {
+        self.have_prediction = !(self.first || self.h_used == 0.0);
+        if !self.have_prediction {
             self.z.fill(0.0);
             return;
         }
@@ -659,6 +686,27 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
                 let zi =
                     l[0] * self.zacc[i] + l[1] * self.zacc[nn + i] + l[2] * self.zacc[2 * nn + i];
                 self.z[s * nn + i] = zi - self.zacc[2 * nn + i];
+            }
+        }
+        self.z_pred.copy_from_slice(&self.z[2 * nn..]);
+    }
+
+    /// The error term of the algebraic unknowns, into `r1` (the error
+    /// estimate): the embedded formula sees an algebraic unknown only
+    /// through the states it feeds, so one the states do not depend on
+    /// (or hardly) would go unchecked, and with it the dense output between
+    /// the steps, on which events are located. The distance of the step's
+    /// end value from its extrapolation out of the last step, `O(h⁴)` like
+    /// the embedded estimate, bounds it where it is the larger.
+    fn algebraic_error(&mut self) {
+        if !self.have_prediction {
+            return;
+        }
+        let nn = self.nn;
+        for i in self.n..nn {
+            let d = self.z[2 * nn + i] - self.z_pred[i];
+            if d.abs() > self.r1[i].abs() {
+                self.r1[i] = d;
             }
         }
     }
@@ -749,10 +797,10 @@ impl<M: Model, L: LinearSolver, C: ComplexLinearSolver> Stepper for Radau5<'_, M
             self.winv[i] = 1.0 / (self.rtol[i] * self.y[i].abs() + self.atol[i]);
         }
         loop {
-            let (h, hit_stop) = clip_step(self.h, self.max_step, self.t, t_stop);
+            let (h, hit_stop) = clip_step(self.h, self.max_step, self.t, t_stop, failures == 0);
             self.h = h;
             if h.is_nan() || !h.is_finite() || h <= min_step(self.t, self.h_used) {
-                if failures == 0 {
+                if last_failure != Failure::NonFinite {
                     self.worst();
                 }
                 if last_failure == Failure::NonFinite {
@@ -795,6 +843,11 @@ impl<M: Model, L: LinearSolver, C: ComplexLinearSolver> Stepper for Radau5<'_, M
                         self.stats.rejected_convergence += 1;
                     }
                     if failures >= self.max_failures {
+                        if matches!(last_failure, Failure::ErrorTest | Failure::Convergence) {
+                            // the unknown of the largest weighted error
+                            // estimate or Newton correction
+                            self.worst();
+                        }
                         return Err(self.fail_error(last_failure, self.t, failures));
                     }
                     self.reject = true;

@@ -53,7 +53,7 @@ pub trait Stepper {
 
 /// The per-unknown `rtol` and `atol` of `opts`, checked (finite,
 /// non-negative, not both zero, one entry per unknown), with `max_step`
-/// checked too (positive).
+/// (positive) and `max_step_growth` (at least 1) checked too.
 pub fn checked_tolerances<M: Model>(
     model: &M,
     opts: &SolverOptions,
@@ -83,18 +83,29 @@ pub fn checked_tolerances<M: Model>(
     if opts.max_step.is_nan() || opts.max_step <= 0.0 {
         return Err(SolverError::Invalid("max_step must be positive".into()));
     }
+    if opts.max_step_growth.is_nan() || opts.max_step_growth < 1.0 {
+        return Err(SolverError::Invalid(format!(
+            "max_step_growth must be at least 1, got {}",
+            opts.max_step_growth
+        )));
+    }
     Ok((rtol, atol))
 }
 
 /// The step size to try from `t` towards `t_stop` when the method asks for
 /// `h`: at most `max_step`; stretched by at most 25 % (never beyond
-/// `max_step`) or cut to land exactly on `t_stop`; halved remainder instead
-/// of a sliver of a last step. Returns the step and whether it ends on
-/// `t_stop`.
-pub fn clip_step(h: f64, max_step: f64, t: f64, t_stop: f64) -> (f64, bool) {
+/// `max_step`; only if `stretch`) or cut to land exactly on `t_stop`;
+/// halved remainder instead of a sliver of a last step. Returns the step
+/// and whether it ends on `t_stop`.
+///
+/// A method whose cut after a failed attempt can be milder than 0.8
+/// passes `stretch = false` on retries: stretched back onto `t_stop`, the
+/// retry would be the failed step again.
+pub fn clip_step(h: f64, max_step: f64, t: f64, t_stop: f64, stretch: bool) -> (f64, bool) {
     let h = h.min(max_step);
     let remaining = t_stop - t;
-    if (1.25 * h >= remaining && remaining <= max_step) || t + h >= t_stop {
+    let reach = if stretch { 1.25 * h } else { h };
+    if (reach >= remaining && remaining <= max_step) || t + h >= t_stop {
         (remaining, true)
     } else if 2.0 * h > remaining {
         (0.5 * remaining, false)
@@ -285,15 +296,17 @@ mod tests {
     #[test]
     fn clip_step_lands_on_the_stop_time() {
         // far from the stop: unchanged, or capped by max_step
-        assert_eq!(clip_step(0.1, 1.0, 0.0, 10.0), (0.1, false));
-        assert_eq!(clip_step(2.0, 0.5, 0.0, 10.0), (0.5, false));
+        assert_eq!(clip_step(0.1, 1.0, 0.0, 10.0, true), (0.1, false));
+        assert_eq!(clip_step(2.0, 0.5, 0.0, 10.0, true), (0.5, false));
         // within 25 %: stretched onto the stop
-        assert_eq!(clip_step(0.9, 10.0, 0.0, 1.0), (1.0, true));
+        assert_eq!(clip_step(0.9, 10.0, 0.0, 1.0, true), (1.0, true));
         // but never beyond max_step
-        assert_eq!(clip_step(0.3, 0.3, 0.0, 0.372), (0.186, false));
+        assert_eq!(clip_step(0.3, 0.3, 0.0, 0.372, true), (0.186, false));
         // past the stop: cut
-        assert_eq!(clip_step(5.0, 10.0, 0.0, 1.0), (1.0, true));
+        assert_eq!(clip_step(5.0, 10.0, 0.0, 1.0, true), (1.0, true));
         // no sliver: half the remainder
-        assert_eq!(clip_step(0.6, 10.0, 0.0, 1.0), (0.5, false));
+        assert_eq!(clip_step(0.6, 10.0, 0.0, 1.0, true), (0.5, false));
+        // no stretch: a step of 0.9 towards 1 is halved remainder instead
+        assert_eq!(clip_step(0.9, 10.0, 0.0, 1.0, false), (0.5, false));
     }
 }
