@@ -75,7 +75,8 @@ use nalgebra::{DMatrix, DVector};
 use super::linear::{DenseLu, LinearSolver};
 use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
 use super::stepper::{
-    checked_tolerances, clip_step, eval_checked, initial_step, min_step, JacobianWork, Stepper,
+    checked_tolerances, clip_step, eval_checked, initial_step, min_step, Failure, JacobianWork,
+    Stepper,
 };
 use super::{Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
@@ -218,15 +219,6 @@ fn predict<const K: usize>(
         psi[e] = s;
         winv[e] = 1.0 / (rtol[e] * d0.abs() + atol[e]);
     }
-}
-
-/// Why a step attempt was abandoned (for the error message).
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Failure {
-    ErrorTest,
-    Convergence,
-    NonFinite,
-    Singular(usize),
 }
 
 /// The integrator state.
@@ -572,34 +564,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
     }
 
     fn fail_error(&self, what: Failure, t: f64, failures: usize) -> SolverError {
-        let variable =
-            unknown_name(self.model, self.worst.min(self.nn.saturating_sub(1))).to_string();
-        match what {
-            Failure::NonFinite => SolverError::NonFinite {
-                t,
-                h: self.h,
-                variable,
-            },
-            Failure::Singular(k) => SolverError::SingularMatrix {
-                t,
-                h: self.h,
-                variable: unknown_name(self.model, k.min(self.nn.saturating_sub(1))).to_string(),
-            },
-            Failure::ErrorTest => SolverError::TooManyFailures {
-                t,
-                h: self.h,
-                failures,
-                kind: "error test",
-                variable,
-            },
-            Failure::Convergence => SolverError::TooManyFailures {
-                t,
-                h: self.h,
-                failures,
-                kind: "convergence",
-                variable,
-            },
-        }
+        what.error(self.model, t, self.h, self.worst, failures)
     }
 
     /// Take one step, ending at or before `t_stop` (exactly at `t_stop` if it

@@ -74,7 +74,8 @@ use nalgebra::{DMatrix, DVector};
 use super::linear::{ComplexDenseLu, ComplexLinearSolver, DenseLu, LinearSolver};
 use super::newton::largest_weighted;
 use super::stepper::{
-    checked_tolerances, clip_step, eval_checked, initial_step, min_step, JacobianWork, Stepper,
+    checked_tolerances, clip_step, eval_checked, initial_step, min_step, Failure, JacobianWork,
+    Stepper,
 };
 use super::{SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
@@ -273,15 +274,6 @@ fn not_nan(v: f64) -> f64 {
     }
 }
 
-/// Why a step attempt was abandoned (for the error message).
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Failure {
-    ErrorTest,
-    Convergence,
-    NonFinite,
-    Singular(usize),
-}
-
 /// The Radau IIA integrator state.
 pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu, C: ComplexLinearSolver = ComplexDenseLu>
 {
@@ -456,32 +448,7 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
     }
 
     fn fail_error(&self, what: Failure, t: f64, failures: usize) -> SolverError {
-        let name =
-            |k: usize| unknown_name(self.model, k.min(self.nn.saturating_sub(1))).to_string();
-        let variable = name(self.worst);
-        match what {
-            Failure::NonFinite => SolverError::NonFinite {
-                t,
-                h: self.h,
-                variable,
-            },
-            Failure::Singular(k) => SolverError::SingularMatrix {
-                t,
-                h: self.h,
-                variable: name(k),
-            },
-            Failure::ErrorTest | Failure::Convergence => SolverError::TooManyFailures {
-                t,
-                h: self.h,
-                failures,
-                kind: if what == Failure::ErrorTest {
-                    "error test"
-                } else {
-                    "convergence"
-                },
-                variable,
-            },
-        }
+        what.error(self.model, t, self.h, self.worst, failures)
     }
 
     /// Form and factor both iteration matrices for step `h`.

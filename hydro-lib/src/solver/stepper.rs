@@ -114,6 +114,58 @@ pub fn clip_step(h: f64, max_step: f64, t: f64, t_stop: f64, stretch: bool) -> (
     }
 }
 
+/// Why a step attempt was abandoned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Failure {
+    /// the local error test
+    ErrorTest,
+    /// the Newton iteration did not converge
+    Convergence,
+    /// the model returned a non-finite value
+    NonFinite,
+    /// the iteration matrix is singular in this column
+    Singular(usize),
+}
+
+impl Failure {
+    /// The error a method reports when it gives up after `failures`
+    /// attempts at `(t, h)`; `worst` is the unknown at fault.
+    pub(crate) fn error<M: Model>(
+        self,
+        model: &M,
+        t: f64,
+        h: f64,
+        worst: usize,
+        failures: usize,
+    ) -> SolverError {
+        let nn = model.n_states() + model.n_algebraic();
+        let name = |k: usize| unknown_name(model, k.min(nn.saturating_sub(1))).to_string();
+        match self {
+            Failure::NonFinite => SolverError::NonFinite {
+                t,
+                h,
+                variable: name(worst),
+            },
+            Failure::Singular(k) => SolverError::SingularMatrix {
+                t,
+                h,
+                variable: name(k),
+            },
+            Failure::ErrorTest | Failure::Convergence => SolverError::TooManyFailures {
+                t,
+                h,
+                failures,
+                kind: if self == Failure::ErrorTest {
+                    "error test"
+                } else {
+                    "convergence"
+                },
+                variable: name(worst),
+            },
+        }
+    }
+}
+
 /// The smallest step size at `t` (after a step of `h_used`): below it the
 /// step no longer changes `t` reliably.
 pub fn min_step(t: f64, h_used: f64) -> f64 {
