@@ -42,13 +42,16 @@ pub struct RunArgs {
     /// `--stats` shows the steps taken at each order.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=5))]
     pub max_order: Option<u8>,
-    /// Integration formulas: `ndf` (numerical differentiation formulas, the
-    /// default) or `bdf` (backward differentiation formulas).
+    /// Integration method: `ndf` (numerical differentiation formulas, the
+    /// default), `bdf` (backward differentiation formulas) or `radau5`
+    /// (Radau IIA of order 5: for tight tolerances on stiff, lightly damped
+    /// circuits such as the flow divider's spool). `--max-order` applies to
+    /// the first two.
     #[arg(long, value_enum)]
     pub method: Option<MethodArg>,
 }
 
-/// The formulas of `--method`.
+/// The methods of `--method`.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum MethodArg {
     /// numerical differentiation formulas (Klopfenstein-Shampine)

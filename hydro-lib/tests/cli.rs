@@ -544,6 +544,14 @@ fn max_order_and_method_reach_the_integrator() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     let counts = order_counts(&o.stderr);
     assert!(counts[2..].iter().sum::<usize>() > 0, "{counts:?}");
+    // Radau IIA: every step at order 5
+    let o = run(hydro()
+        .args(["simulate", MODEL, "--model", "Fig16", "--t-end", "0.5"])
+        .args(["--method", "radau5", "--stats", "--vars", "cylA.x"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let counts = order_counts(&o.stderr);
+    assert_eq!(&counts[..4], &[0, 0, 0, 0], "{counts:?}");
+    assert!(counts[4] > 0, "{counts:?}");
     // an order outside 1..=5 is refused with the range
     let o = run(hydro().args(["simulate", MODEL, "--model", "Fig16", "--max-order", "6"]));
     assert_eq!(o.code, 2, "{}", o.stderr);
