@@ -608,3 +608,78 @@ fn every_end_time_is_reached() {
         }
     }
 }
+
+/// `x' = -x + z`, `0 = z² - 4`, starting from `z = z0`.
+struct SquareRoot {
+    z0: f64,
+}
+
+impl Model for SquareRoot {
+    fn n_states(&self) -> usize {
+        1
+    }
+    fn n_algebraic(&self) -> usize {
+        1
+    }
+    fn n_outputs(&self) -> usize {
+        1
+    }
+    fn state_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn algebraic_name(&self, _i: usize) -> &str {
+        "z"
+    }
+    fn output_name(&self, _i: usize) -> &str {
+        "x"
+    }
+    fn start(&self, x: &mut [f64], z: &mut [f64]) {
+        x[0] = 1.0;
+        z[0] = self.z0;
+    }
+    fn eval(&self, _t: f64, x: &[f64], z: &[f64], _m: &[bool], f: &mut [f64], g: &mut [f64]) {
+        f[0] = -x[0] + z[0];
+        g[0] = z[0] * z[0] - 4.0;
+    }
+    fn jacobian_dense(&self, _t: f64, _x: &[f64], z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
+        // column-major [x, z] × [x, z]
+        j.copy_from_slice(&[-1.0, 0.0, 1.0, 2.0 * z[0]]);
+        true
+    }
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[0] = x[0];
+    }
+}
+
+/// The Newton iterations of the consistent initialization count in the
+/// statistics: from an inconsistent start the same run costs exactly those
+/// iterations (each with a Jacobian and an LU) more than from a consistent
+/// one.
+#[test]
+fn the_work_of_consistent_initialization_is_counted() {
+    for method in [Method::Ndf, Method::Radau5] {
+        let stats = |z0: f64| {
+            let opts = SimulationOptions {
+                t0: 0.0,
+                t_end: 1.0,
+                output: OutputTimes::Intervals(10),
+                solver: SolverOptions {
+                    method,
+                    ..Default::default()
+                },
+            };
+            match simulate(&SquareRoot { z0 }, &opts) {
+                Ok(t) => t.stats,
+                Err((e, _)) => panic!("{e}"),
+            }
+        };
+        let (near, far) = (stats(2.0), stats(1.0));
+        println!("{method:?}: consistent start {near:?}\ninconsistent start {far:?}");
+        assert_eq!(near.steps, far.steps);
+        let extra = far.newton_iterations - near.newton_iterations;
+        assert!(extra >= 2, "{method:?}: {extra} more Newton iterations");
+        assert_eq!(far.lu_factorizations - near.lu_factorizations, extra);
+        assert_eq!(far.jac_evals - near.jac_evals, extra);
+        assert!(far.f_evals > near.f_evals);
+    }
+}

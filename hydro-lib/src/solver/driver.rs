@@ -91,6 +91,7 @@ fn consistent_z<M: Model>(
     let mut jm = DMatrix::<f64>::zeros(nz + nk, nz + nk);
     let mut f_evals = 0usize;
     let mut jac_evals = 0usize;
+    let mut fd_evals = 0usize;
     let residual = |uu: &[f64], r: &mut [f64], yy: &mut [f64], dx: &mut [f64]| {
         for (&c, &v) in cols.iter().zip(uu) {
             yy[c] = v;
@@ -135,6 +136,7 @@ fn consistent_z<M: Model>(
                 }
             } else {
                 let m = nz + nk;
+                fd_evals += m + 1;
                 let mut r0 = vec![0.0; m];
                 let mut r1 = vec![0.0; m];
                 let mut ys = yy.clone();
@@ -152,8 +154,13 @@ fn consistent_z<M: Model>(
             }
         },
     );
+    // (every iteration of the damped Newton method evaluates the Jacobian
+    // once and factors it once)
     stats.f_evals += f_evals;
+    stats.f_evals_jacobian += fd_evals;
     stats.jac_evals += jac_evals;
+    stats.lu_factorizations += jac_evals;
+    stats.newton_iterations += jac_evals;
     match outcome {
         DampedOutcome::Converged(_) => {
             for (&c, &v) in cols.iter().zip(&u) {
@@ -344,7 +351,10 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let merged = |stats: &Stats, b: &Stats| -> Stats {
         let mut s = b.clone();
         s.f_evals += stats.f_evals;
+        s.f_evals_jacobian += stats.f_evals_jacobian;
         s.jac_evals += stats.jac_evals;
+        s.lu_factorizations += stats.lu_factorizations;
+        s.newton_iterations += stats.newton_iterations;
         s.events = stats.events;
         s.time_events = stats.time_events;
         s.mode_flips = stats.mode_flips;

@@ -122,7 +122,10 @@ impl Default for SolverOptions {
     }
 }
 
-/// Counters of one run.
+/// Counters of one run. The work of the consistent initialization of the
+/// algebraic unknowns (at the start and after events: f evaluations,
+/// Jacobians, LU factorizations, Newton iterations) counts in with the
+/// integrator's.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Stats {
     /// accepted steps
