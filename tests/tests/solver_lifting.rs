@@ -181,22 +181,32 @@ fn fig16_radau_and_bdf_agree() {
 #[test]
 fn fig17_runs_through_with_its_events() {
     // Fig17: equal loads, a smaller line B, a 3 Hz force on A. The paper's
-    // explicit RK4 is unstable here before the pump starts; BDF is not.
+    // explicit RK4 is unstable here before the pump starts; BDF and Radau
+    // IIA are not, and they agree on the end state.
     let m = LiftingSystem::fig17();
-    let tr = run(&m, 1e-6);
-    let (xa, xb) = (
-        tr.last("cylA.x").unwrap_or(f64::NAN),
-        tr.last("cylB.x").unwrap_or(f64::NAN),
-    );
-    println!(
-        "Fig17 at 5 s: cylA.x {xa:.5} cylB.x {xb:.5}; {:?}",
-        tr.stats
-    );
-    assert!(tr.events[0].time_event && tr.events[0].t == 0.05);
-    // both pistons have lifted off and extended by a similar stroke
-    assert!(xa > 0.05 && xb > 0.05 && xa < 0.5 && xb < 0.5, "{xa} {xb}");
-    assert!(
-        (xa - xb).abs() < 0.1 * xa.max(xb),
-        "synchronism: {xa} vs {xb}"
-    );
+    let atol = Tolerance::Vector(vec![
+        1.0, 1.0, 1.0, 1e-9, 1e-6, 1.0, 1e-7, 1e-6, 1.0, 1e-7, 1e-6,
+    ]);
+    let mut ends = Vec::new();
+    for method in [Method::Ndf, Method::Radau5] {
+        let tr = run_with(&m, 1e-6, atol.clone(), method);
+        let (xa, xb) = (
+            tr.last("cylA.x").unwrap_or(f64::NAN),
+            tr.last("cylB.x").unwrap_or(f64::NAN),
+        );
+        println!(
+            "Fig17 ({method:?}) at 5 s: cylA.x {xa:.6} cylB.x {xb:.6}; {:?}",
+            tr.stats
+        );
+        assert!(tr.events[0].time_event && tr.events[0].t == 0.05);
+        // both pistons have lifted off and extended by a similar stroke
+        assert!(xa > 0.05 && xb > 0.05 && xa < 0.5 && xb < 0.5, "{xa} {xb}");
+        assert!(
+            (xa - xb).abs() < 0.1 * xa.max(xb),
+            "synchronism: {xa} vs {xb}"
+        );
+        ends.push((xa, xb));
+    }
+    let ((a0, b0), (a1, b1)) = (ends[0], ends[1]);
+    assert!((a0 - a1).abs() < 1e-4 && (b0 - b1).abs() < 1e-4, "{ends:?}");
 }
