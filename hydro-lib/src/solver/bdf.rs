@@ -67,6 +67,8 @@
 //! safety factors 0.6–1.0, growth thresholds 1.1–1.5 and Newton tolerances
 //! 0.005–0.03 all need 27.6k–30k steps at an achieved error of 1e-5. The step count
 //! there is a property of the BDF family on this mode, not of the controller's tuning.
+//! Radau IIA ([`super::radau`], L-stable at order 5) has no such limit: at an
+//! achieved error of 1e-5 it takes 2.9k steps.
 
 #![allow(clippy::needless_range_loop)] // index loops over small numeric arrays
 

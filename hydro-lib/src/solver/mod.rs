@@ -1,18 +1,24 @@
-//! The BDF integrator for stiff ODEs and semi-explicit index-1 DAEs with
+//! The integrators for stiff ODEs and semi-explicit index-1 DAEs with
 //! events.
 //!
 //! * [`bdf`]: the variable-order (1–5), variable-step BDF/NDF method in the
 //!   quasi-constant step size, backward-difference form of Shampine and
 //!   Reichelt (MATLAB's `ode15s`), with a CVODE-style modified Newton
 //!   iteration (convergence rate carried across steps, Jacobian and LU
-//!   reuse), dense output from the difference table.
+//!   reuse), dense output from the difference table. The default.
+//! * [`radau`]: the three-stage Radau IIA method (order 5, L-stable) after
+//!   Hairer & Wanner, for tight tolerances on lightly damped stiff modes
+//!   where BDF of high order is not stable (`Method::Radau5`).
+//! * [`stepper`]: the [`stepper::Stepper`] trait the driver runs a method
+//!   through, and what the methods share (Jacobian evaluation, initial
+//!   step, stop-time rule, failure errors).
 //! * [`newton`]: the Newton iteration (convergence-rate test) and the damped
 //!   Newton used for consistent initialization of the algebraic unknowns.
-//! * [`linear`]: the linear solver seam ([`linear::LinearSolver`]), dense LU
-//!   with nalgebra.
+//! * [`linear`]: the linear solver seams ([`linear::LinearSolver`],
+//!   [`linear::ComplexLinearSolver`]), dense LUs.
 //! * [`events`]: root finding (Illinois) on the interpolant.
 //! * [`driver`]: the loop over steps that handles output times, state and
-//!   time events, and restarts.
+//!   time events, and restarts, for any method.
 
 pub mod bdf;
 pub mod driver;
@@ -24,7 +30,7 @@ pub mod stepper;
 
 use std::time::Duration;
 
-pub use driver::{integrate, Observer};
+pub use driver::{integrate, integrate_with, Observer};
 
 /// A tolerance: one value for every unknown or one per unknown of `[x; z]`.
 #[derive(Debug, Clone, PartialEq)]
