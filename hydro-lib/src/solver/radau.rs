@@ -265,6 +265,27 @@ impl Tableau {
     }
 }
 
+/// The three blocks of `nn` of a stage vector.
+#[inline]
+fn thirds(v: &[f64], nn: usize) -> (&[f64], &[f64], &[f64]) {
+    (&v[..nn], &v[nn..2 * nn], &v[2 * nn..3 * nn])
+}
+
+/// `out = (m ⊗ I) v` for stage vectors of three blocks of `nn`.
+#[inline]
+fn mix3(m: &M3, v: &[f64], out: &mut [f64], nn: usize) {
+    let (v0, v1, v2) = thirds(v, nn);
+    let (o0, rest) = out.split_at_mut(nn);
+    let (o1, o2) = rest.split_at_mut(nn);
+    let o2 = &mut o2[..nn];
+    for i in 0..nn {
+        let x = [v0[i], v1[i], v2[i]];
+        o0[i] = m[0][0] * x[0] + m[0][1] * x[1] + m[0][2] * x[2];
+        o1[i] = m[1][0] * x[0] + m[1][1] * x[1] + m[1][2] * x[2];
+        o2[i] = m[2][0] * x[0] + m[2][1] * x[1] + m[2][2] * x[2];
+    }
+}
+
 /// `v`, with NaN as infinity (a NaN error estimate must fail the test).
 fn not_nan(v: f64) -> f64 {
     if v.is_nan() {
@@ -481,12 +502,7 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
         let tab = &self.tab;
         let (fac1, a, b) = (tab.gamma / h, tab.alpha / h, tab.beta / h);
         // W = (T⁻¹ ⊗ I) Z
-        for i in 0..nn {
-            let zi = [self.z[i], self.z[nn + i], self.z[2 * nn + i]];
-            for k in 0..3 {
-                self.w[k * nn + i] = (0..3).map(|s| tab.tinv[k][s] * zi[s]).sum();
-            }
-        }
+        mix3(&tab.tinv, &self.z, &mut self.w, nn);
         self.faccon = self.faccon.max(f64::EPSILON).powf(0.8);
         // (a solve that converges in one iteration measures no rate: the
         // last measured one then decides on the Jacobian's reuse, as in
@@ -509,16 +525,29 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
                     return Err((Failure::NonFinite, 0.5));
                 }
             }
-            // residual in W coordinates, then the two solves
-            for i in 0..nn {
-                let f = [self.fz[i], self.fz[nn + i], self.fz[2 * nn + i]];
-                let g: [f64; 3] =
-                    std::array::from_fn(|k| (0..3).map(|s| tab.tinv[k][s] * f[s]).sum());
-                let m = if i < n { 1.0 } else { 0.0 };
-                let (w0, w1, w2) = (self.w[i], self.w[nn + i], self.w[2 * nn + i]);
-                self.r1[i] = g[0] - m * fac1 * w0;
-                self.r2_re[i] = g[1] - m * (a * w1 - b * w2);
-                self.r2_im[i] = g[2] - m * (b * w1 + a * w2);
+            // residual in W coordinates, (T⁻¹ ⊗ I) F − (Λ ⊗ M) W / h, then
+            // the two solves
+            {
+                let (r1, r2, r3) = (
+                    &mut self.r1.as_mut_slice()[..nn],
+                    &mut self.r2_re[..nn],
+                    &mut self.r2_im[..nn],
+                );
+                let (f0, f1, f2) = thirds(&self.fz, nn);
+                let (w0, w1, w2) = thirds(&self.w, nn);
+                let ti = &tab.tinv;
+                for i in 0..nn {
+                    let f = [f0[i], f1[i], f2[i]];
+                    r1[i] = ti[0][0] * f[0] + ti[0][1] * f[1] + ti[0][2] * f[2];
+                    r2[i] = ti[1][0] * f[0] + ti[1][1] * f[1] + ti[1][2] * f[2];
+                    r3[i] = ti[2][0] * f[0] + ti[2][1] * f[1] + ti[2][2] * f[2];
+                }
+                // (M: the differential rows only)
+                for i in 0..n {
+                    r1[i] -= fac1 * w0[i];
+                    r2[i] -= a * w1[i] - b * w2[i];
+                    r3[i] -= b * w1[i] + a * w2[i];
+                }
             }
             self.lu1.solve_in_place(&mut self.r1);
             self.lu2.solve_in_place(&mut self.r2_re, &mut self.r2_im);
@@ -561,15 +590,18 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
                 }
             }
             dyno_old = dyno.max(f64::EPSILON);
-            for i in 0..nn {
-                self.w[i] += self.r1[i];
-                self.w[nn + i] += self.r2_re[i];
-                self.w[2 * nn + i] += self.r2_im[i];
-                let wi = [self.w[i], self.w[nn + i], self.w[2 * nn + i]];
-                for s in 0..3 {
-                    self.z[s * nn + i] = (0..3).map(|k| tab.t[s][k] * wi[k]).sum();
+            {
+                let (w0, rest) = self.w.split_at_mut(nn);
+                let (w1, w2) = rest.split_at_mut(nn);
+                let deltas = [self.r1.as_slice(), &self.r2_re[..], &self.r2_im[..]];
+                for (w, d) in [w0, w1, &mut w2[..nn]].into_iter().zip(deltas) {
+                    for (wi, di) in w.iter_mut().zip(d) {
+                        *wi += di;
+                    }
                 }
             }
+            // Z = (T ⊗ I) W
+            mix3(&tab.t, &self.w, &mut self.z, nn);
             if self.faccon * dyno <= self.newton_tol {
                 return Ok(newt);
             }
