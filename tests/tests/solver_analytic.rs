@@ -549,41 +549,11 @@ fn an_algebraic_unknown_the_states_ignore_is_still_accurate_between_steps() {
     }
 }
 
-/// `x' = -x + sin 5t`.
-struct SineDriven;
-
-impl Model for SineDriven {
-    fn n_states(&self) -> usize {
-        1
-    }
-    fn n_outputs(&self) -> usize {
-        1
-    }
-    fn state_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn output_name(&self, _i: usize) -> &str {
-        "x"
-    }
-    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
-        x[0] = 1.0;
-    }
-    fn eval(&self, t: f64, x: &[f64], _z: &[f64], _m: &[bool], f: &mut [f64], _g: &mut [f64]) {
-        f[0] = -x[0] + (5.0 * t).sin();
-    }
-    fn jacobian_dense(&self, _t: f64, _x: &[f64], _z: &[f64], _m: &[bool], j: &mut [f64]) -> bool {
-        j[0] = -1.0;
-        true
-    }
-    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
-        y[0] = x[0];
-    }
-}
-
 /// A failed step that ended on the stop time is retried shorter, not
 /// stretched back onto the stop and failed again until the run gives up
 /// (Radau's cut after a narrow failure is milder than the stretch of
-/// 1.25): every one of 200 end times is reached, at three tolerances.
+/// 1.25): every one of 200 end times of [`Forced`] is reached, at three
+/// tolerances.
 #[test]
 fn every_end_time_is_reached() {
     for method in [Method::Ndf, Method::Radau5] {
@@ -601,7 +571,7 @@ fn every_end_time_is_reached() {
                         ..Default::default()
                     },
                 };
-                if let Err((e, _)) = simulate(&SineDriven, &opts) {
+                if let Err((e, _)) = simulate(&Forced, &opts) {
                     panic!("{method:?} rtol {rtol:e}, t_end {t_end}: {e}");
                 }
             }

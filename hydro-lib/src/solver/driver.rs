@@ -240,7 +240,7 @@ pub fn integrate<M: Model, O: Observer>(
 /// [`Radau5::with_linear_solvers`]), say. `stepper` must have been made for
 /// `model` and `opts`.
 pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
-    mut bdf: S,
+    mut stepper: S,
     model: &M,
     opts: &SolverOptions,
     t0: f64,
@@ -324,17 +324,17 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
         };
         bail!(e, stats, t0, &y, &modes);
     }
-    bdf.modes_mut().copy_from_slice(&modes);
+    stepper.modes_mut().copy_from_slice(&modes);
     let h0 = match opts.h0 {
         Some(h) if h > 0.0 => h.min(t_end - t0),
-        _ => bdf.initial_step(t0, &y, t_end),
+        _ => stepper.initial_step(t0, &y, t_end),
     };
-    if let Err(e) = bdf.restart(t0, &y, h0) {
+    if let Err(e) = stepper.restart(t0, &y, h0) {
         bail!(e, stats, t0, &y, &modes);
     }
     let mut next_out = 0;
     while next_out < output_times.len() && output_times[next_out] <= t0 {
-        observer.output(t0, &y, bdf.modes());
+        observer.output(t0, &y, stepper.modes());
         next_out += 1;
     }
     // the relations searched for sign changes (time relations are hit
@@ -365,59 +365,59 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     loop {
         iterations += 1;
         // (every iteration takes a step, but bound the loop regardless)
-        if bdf.stats().steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
-            let worst = bdf.worst();
+        if stepper.stats().steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
+            let worst = stepper.worst();
             let e = SolverError::MaxSteps {
-                t: bdf.t(),
-                h: bdf.h(),
+                t: stepper.t(),
+                h: stepper.h(),
                 max_steps: opts.max_steps,
                 variable: unknown_name(model, worst.min(nn.saturating_sub(1))).to_string(),
             };
-            let s = merged(&stats, bdf.stats());
-            let (t, yy, md) = (bdf.t(), bdf.y().to_vec(), bdf.modes().to_vec());
+            let s = merged(&stats, stepper.stats());
+            let (t, yy, md) = (stepper.t(), stepper.y().to_vec(), stepper.modes().to_vec());
             bail!(e, s, t, &yy, &md);
         }
         let t_te = if has_time_relations {
-            model.next_time_event(bdf.t())
+            model.next_time_event(stepper.t())
         } else {
             f64::INFINITY
         };
         let t_stop = t_te.min(t_end);
-        if let Err(e) = bdf.step(t_stop) {
-            let s = merged(&stats, bdf.stats());
-            let (t, yy, md) = (bdf.t(), bdf.y().to_vec(), bdf.modes().to_vec());
+        if let Err(e) = stepper.step(t_stop) {
+            let s = merged(&stats, stepper.stats());
+            let (t, yy, md) = (stepper.t(), stepper.y().to_vec(), stepper.modes().to_vec());
             bail!(e, s, t, &yy, &md);
         }
-        let (t_old, t_new) = (bdf.t_old(), bdf.t());
+        let (t_old, t_new) = (stepper.t_old(), stepper.t());
 
         // --- state events on the interpolant
         let mut te = f64::INFINITY;
         if nzc > 0 {
             {
-                let (x, z) = bdf.y().split_at(n);
-                model.zero_crossings(t_new, x, z, bdf.modes(), &mut zc);
+                let (x, z) = stepper.y().split_at(n);
+                model.zero_crossings(t_new, x, z, stepper.modes(), &mut zc);
             }
             let mut have_old = false;
             for &i in &state_relations {
-                let sign = if bdf.modes()[i] { 1.0 } else { -1.0 };
+                let sign = if stepper.modes()[i] { 1.0 } else { -1.0 };
                 if sign * zc[i] >= 0.0 {
                     continue;
                 }
                 if !have_old {
-                    bdf.interpolate(t_old, &mut ybuf);
+                    stepper.interpolate(t_old, &mut ybuf);
                     let (x, z) = ybuf.split_at(n);
-                    model.zero_crossings(t_old, x, z, bdf.modes(), &mut zc_old);
+                    model.zero_crossings(t_old, x, z, stepper.modes(), &mut zc_old);
                     have_old = true;
                 }
                 let s_old = sign * zc_old[i];
-                let tol = 100.0 * f64::EPSILON * (t_new.abs() + bdf.h_used().abs());
+                let tol = 100.0 * f64::EPSILON * (t_new.abs() + stepper.h_used().abs());
                 let tr = if s_old < 0.0 {
                     t_old
                 } else {
                     let (_, tr, evals) = illinois(t_old, s_old, t_new, sign * zc[i], tol, |tau| {
-                        bdf.interpolate(tau, &mut yb);
+                        stepper.interpolate(tau, &mut yb);
                         let (x, z) = yb.split_at(n);
-                        model.zero_crossings(tau, x, z, bdf.modes(), &mut zbuf);
+                        model.zero_crossings(tau, x, z, stepper.modes(), &mut zbuf);
                         sign * zbuf[i]
                     });
                     let _ = evals;
@@ -431,8 +431,8 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
         // --- outputs in (t_old, t_out_limit]
         while next_out < output_times.len() && output_times[next_out] <= t_out_limit {
             let tq = output_times[next_out];
-            bdf.interpolate(tq, &mut ybuf);
-            observer.output(tq, &ybuf, bdf.modes());
+            stepper.interpolate(tq, &mut ybuf);
+            observer.output(tq, &ybuf, stepper.modes());
             next_out += 1;
         }
         let time_event = !state_event && t_new == t_te && t_te <= t_end;
@@ -452,16 +452,16 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                     .unwrap_or_default();
                 let e = SolverError::EventIteration {
                     t: tev,
-                    h: bdf.h_used(),
+                    h: stepper.h_used(),
                     variable: name,
                 };
-                let s = merged(&stats, bdf.stats());
-                bdf.interpolate(tev, &mut ybuf);
-                let md = bdf.modes().to_vec();
+                let s = merged(&stats, stepper.stats());
+                stepper.interpolate(tev, &mut ybuf);
+                let md = stepper.modes().to_vec();
                 bail!(e, s, tev, &ybuf, &md);
             }
-            bdf.interpolate(tev, &mut y);
-            let mut modes = bdf.modes().to_vec();
+            stepper.interpolate(tev, &mut y);
+            let mut modes = stepper.modes().to_vec();
             flipped.clear();
             let mut any = false;
             if time_event || time_event_at_te {
@@ -487,7 +487,7 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                     if let Err(e) = consistent_z(
                         model,
                         tev,
-                        bdf.h_used(),
+                        stepper.h_used(),
                         &mut y,
                         &modes,
                         opts,
@@ -495,7 +495,7 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                         false,
                         &mut stats,
                     ) {
-                        let s = merged(&stats, bdf.stats());
+                        let s = merged(&stats, stepper.stats());
                         bail!(e, s, tev, &y, &modes);
                     }
                     let before = flipped.len();
@@ -510,24 +510,24 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                             .unwrap_or_default();
                         let e = SolverError::EventIteration {
                             t: tev,
-                            h: bdf.h_used(),
+                            h: stepper.h_used(),
                             variable: name,
                         };
-                        let s = merged(&stats, bdf.stats());
+                        let s = merged(&stats, stepper.stats());
                         bail!(e, s, tev, &y, &modes);
                     }
                 }
                 stats.events += 1;
                 stats.mode_flips += flipped.len();
                 observer.event(tev, &flipped, time_event || time_event_at_te);
-                bdf.modes_mut().copy_from_slice(&modes);
-                let h_prev = bdf.h_used();
-                let mut h = bdf.initial_step(tev, &y, t_end);
+                stepper.modes_mut().copy_from_slice(&modes);
+                let h_prev = stepper.h_used();
+                let mut h = stepper.initial_step(tev, &y, t_end);
                 if h_prev > 0.0 {
                     h = h.min(h_prev);
                 }
-                if let Err(e) = bdf.restart(tev, &y, h) {
-                    let s = merged(&stats, bdf.stats());
+                if let Err(e) = stepper.restart(tev, &y, h) {
+                    let s = merged(&stats, stepper.stats());
                     bail!(e, s, tev, &y, &modes);
                 }
                 if tev >= t_end {
@@ -539,23 +539,23 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                 // from the end of the step
             }
         }
-        if bdf.t() >= t_end {
+        if stepper.t() >= t_end {
             break;
         }
-        bdf.prepare_next();
+        stepper.prepare_next();
     }
     // outputs exactly at t_end not yet reported
     while next_out < output_times.len() {
         let tq = output_times[next_out];
-        bdf.interpolate(tq.min(bdf.t()), &mut ybuf);
-        observer.output(tq, &ybuf, bdf.modes());
+        stepper.interpolate(tq.min(stepper.t()), &mut ybuf);
+        observer.output(tq, &ybuf, stepper.modes());
         next_out += 1;
     }
-    let mut s = merged(&stats, bdf.stats());
+    let mut s = merged(&stats, stepper.stats());
     s.wall_time = start_clock.elapsed();
     summary.stats = s;
-    summary.t = bdf.t();
-    summary.y.copy_from_slice(bdf.y());
-    summary.modes.copy_from_slice(bdf.modes());
+    summary.t = stepper.t();
+    summary.y.copy_from_slice(stepper.y());
+    summary.modes.copy_from_slice(stepper.modes());
     Ok(summary)
 }
