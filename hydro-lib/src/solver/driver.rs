@@ -37,7 +37,7 @@ pub struct RunSummary {
 }
 
 impl RunSummary {
-    /// The summary of a run that failed before its first step.
+    /// The summary of a run at `t` before its first step (zeros).
     fn empty<M: Model>(model: &M, t: f64) -> Self {
         Self {
             stats: Stats::default(),
@@ -253,12 +253,7 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let nz = model.n_algebraic();
     let nn = n + nz;
     let nzc = model.n_zero_crossings();
-    let mut summary = RunSummary {
-        stats: Stats::default(),
-        t: t0,
-        y: vec![0.0; nn],
-        modes: vec![false; nzc],
-    };
+    let mut summary = RunSummary::empty(model, t0);
     macro_rules! bail {
         ($err:expr, $stats:expr, $t:expr, $y:expr, $modes:expr) => {{
             let mut s = $stats.clone();
