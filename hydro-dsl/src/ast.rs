@@ -2,9 +2,10 @@
 //!
 //! Every node carries the [`Span`] it was parsed from. The tree keeps what the
 //! pretty-printer needs to reproduce the same tree (section order, description
-//! strings, annotations), but not layout or comments. Array dimensions,
-//! subscripts, ranges and `for` loops are in the tree already although the
-//! compiler does not support them yet.
+//! strings, annotations), but not layout or comments. The tree covers the
+//! concrete syntax of Modelica 3.6 (appendix A of the specification): what the
+//! compiler does not support yet is reported by the compiler, as "not
+//! supported yet", never as a syntax error.
 
 use crate::source::Span;
 
@@ -65,6 +66,8 @@ pub enum ClassKind {
     Package,
     Record,
     Class,
+    /// `operator` (a package of operator functions, in an `operator record`)
+    Operator,
 }
 
 impl ClassKind {
@@ -78,8 +81,16 @@ impl ClassKind {
             ClassKind::Package => "package",
             ClassKind::Record => "record",
             ClassKind::Class => "class",
+            ClassKind::Operator => "operator",
         }
     }
+}
+
+/// `pure` or `impure` before `function`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Purity {
+    Pure,
+    Impure,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -87,10 +98,37 @@ pub struct ClassDef {
     pub final_: bool,
     pub encapsulated: bool,
     pub partial: bool,
+    /// `expandable connector`
+    pub expandable: bool,
+    /// `operator record`, `operator function`
+    pub operator: bool,
+    pub purity: Option<Purity>,
     pub kind: ClassKind,
     pub name: Ident,
     pub body: ClassBody,
+    /// The prefixes of a class declared as an element of another class
+    /// (`replaceable model Valve = Orifice constrainedby PartialTwoPort`).
+    pub prefixes: ElementPrefixes,
     pub span: Span,
+}
+
+/// What can stand before a component or a nested class, besides `final`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ElementPrefixes {
+    pub redeclare: bool,
+    pub inner: bool,
+    pub outer: bool,
+    pub replaceable: bool,
+    /// `constrainedby Name(…) "description"` of a replaceable element.
+    pub constraint: Option<Constraint>,
+}
+
+/// `constrainedby PartialTwoPort(…) "description"`
+#[derive(Debug, Clone, PartialEq)]
+pub struct Constraint {
+    pub name: Name,
+    pub modification: Option<ClassMod>,
+    pub comment: Comment,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -104,6 +142,11 @@ pub enum ClassBody {
         annotations: Vec<ClassMod>,
         /// The name after `end`, checked against [`ClassDef::name`].
         end_name: Ident,
+        /// `model extends Base(…) … end Base;`: the class extends the
+        /// class of the same name it redeclares.
+        extends: Option<ClassExtends>,
+        /// `external "C" y = f(x) annotation(…);` of an external function.
+        external: Option<Box<External>>,
     },
     /// `type Pressure = Real(unit = "Pa") "description";`
     Short {
@@ -113,6 +156,51 @@ pub enum ClassBody {
         modification: Option<ClassMod>,
         comment: Comment,
     },
+    /// `type Mode = enumeration(lift "Lifting", hold, lower) "description";`
+    Enumeration {
+        literals: Vec<EnumLiteral>,
+        /// `enumeration(:)`: a replaceable enumeration of any literals.
+        open: bool,
+        comment: Comment,
+    },
+    /// `type dx = der(x, t);`
+    Der {
+        base: Name,
+        wrt: Vec<Ident>,
+        comment: Comment,
+    },
+}
+
+/// The modification of a class extension, `model extends Base(mods)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClassExtends {
+    pub modification: Option<ClassMod>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnumLiteral {
+    pub name: Ident,
+    pub comment: Comment,
+}
+
+/// The external clause of a function.
+#[derive(Debug, Clone, PartialEq)]
+pub struct External {
+    /// `"C"`, `"builtin"`, `"FORTRAN 77"`
+    pub language: Option<StringLit>,
+    pub call: Option<ExternalCall>,
+    pub annotation: Option<ClassMod>,
+    /// Annotations after the clause.
+    pub annotations: Vec<ClassMod>,
+    pub span: Span,
+}
+
+/// `y = name(args)` of an external clause.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExternalCall {
+    pub output: Option<ComponentRef>,
+    pub name: Ident,
+    pub args: Vec<Expr>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -201,6 +289,7 @@ pub enum Connection {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ComponentClause {
     pub final_: bool,
+    pub prefixes: ElementPrefixes,
     pub connection: Option<Connection>,
     pub variability: Option<Variability>,
     pub causality: Option<Causality>,
@@ -236,14 +325,23 @@ pub struct ClassMod {
     pub span: Span,
 }
 
-/// `each final name(…) = expr "doc"`
+/// `each final name(…) = expr "doc"`, or an element in a modification:
+/// `redeclare model Valve = VariableOrifice`, `redeclare Orifice v(A = 1e-5)`,
+/// `replaceable Real x`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModArg {
     pub each: bool,
     pub final_: bool,
+    /// The element modified, or the name of the element redeclared.
     pub name: Name,
     pub modification: Option<Modification>,
     pub description: Vec<StringLit>,
+    /// `redeclare …`
+    pub redeclare: bool,
+    /// The element of a `redeclare` or `replaceable` argument: a short class
+    /// definition or a component clause of one declaration (its
+    /// `prefixes.replaceable` and `constraint` as written).
+    pub element: Option<Box<Element>>,
     pub span: Span,
 }
 
@@ -311,13 +409,17 @@ pub enum EquationKind {
         branches: Vec<(Expr, Vec<Equation>)>,
         else_: Option<Vec<Equation>>,
     },
-    /// `for i in 1:n loop … end for;` (parsed; not yet supported by the compiler)
+    /// `for i in 1:n loop … end for;`
     For {
         indices: Vec<ForIndex>,
         body: Vec<Equation>,
     },
     /// A call used as an equation: `assert(cond, "message");`
     Call { func: Name, args: Vec<Arg> },
+    /// `when c then … elsewhen d then … end when;`
+    When {
+        branches: Vec<(Expr, Vec<Equation>)>,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -358,6 +460,16 @@ pub enum StatementKind {
     While {
         condition: Expr,
         body: Vec<Statement>,
+    },
+    /// `when c then … elsewhen d then … end when;`
+    When {
+        branches: Vec<(Expr, Vec<Statement>)>,
+    },
+    /// `(a, , b) := f(x);`: the outputs of a call, `None` where skipped.
+    AssignTuple {
+        targets: Vec<Option<ComponentRef>>,
+        func: Name,
+        args: Vec<Arg>,
     },
     Return,
     Break,
@@ -403,13 +515,37 @@ pub enum ExprKind {
         branches: Vec<(Expr, Expr)>,
         else_: Box<Expr>,
     },
-    /// `{a, b, c}` (parsed; not yet supported by the compiler)
+    /// `{a, b, c}`
     Array(Vec<Expr>),
-    /// `start:stop` or `start:step:stop` (parsed; not yet supported by the compiler)
+    /// `start:stop` or `start:step:stop`
     Range {
         start: Box<Expr>,
         step: Option<Box<Expr>>,
         stop: Box<Expr>,
+    },
+    /// `[a, b; c, d]`: rows of a matrix.
+    Matrix(Vec<Vec<Expr>>),
+    /// `end` inside a subscript: the size of the dimension.
+    End,
+    /// `(a, , b)`: the outputs of a multi-output call on the left of `=` or
+    /// `:=`, `None` where skipped.
+    Tuple(Vec<Option<Expr>>),
+    /// A reduction `sum(x[i]^2 for i in 1:n)`.
+    Reduce {
+        func: Name,
+        body: Box<Expr>,
+        indices: Vec<ForIndex>,
+    },
+    /// An array comprehension `{f(i) for i in 1:n}`.
+    Comprehension {
+        body: Box<Expr>,
+        indices: Vec<ForIndex>,
+    },
+    /// `function f(k = 1)`: a function with some inputs bound, passed as
+    /// an argument.
+    PartialApplication {
+        func: Name,
+        args: Vec<(Ident, Expr)>,
     },
 }
 
@@ -435,6 +571,12 @@ pub enum BinOp {
     Mul,
     Div,
     Pow,
+    /// The element-wise operators `.+ .- .* ./ .^`.
+    EAdd,
+    ESub,
+    EMul,
+    EDiv,
+    EPow,
 }
 
 impl BinOp {
@@ -453,6 +595,11 @@ impl BinOp {
             BinOp::Mul => "*",
             BinOp::Div => "/",
             BinOp::Pow => "^",
+            BinOp::EAdd => ".+",
+            BinOp::ESub => ".-",
+            BinOp::EMul => ".*",
+            BinOp::EDiv => "./",
+            BinOp::EPow => ".^",
         }
     }
 
@@ -462,14 +609,32 @@ impl BinOp {
             BinOp::Or => 1,
             BinOp::And => 2,
             BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge | BinOp::Eq | BinOp::Ne => 4,
-            BinOp::Add | BinOp::Sub => 5,
-            BinOp::Mul | BinOp::Div => 7,
-            BinOp::Pow => 8,
+            BinOp::Add | BinOp::Sub | BinOp::EAdd | BinOp::ESub => 5,
+            BinOp::Mul | BinOp::Div | BinOp::EMul | BinOp::EDiv => 7,
+            BinOp::Pow | BinOp::EPow => 8,
         }
     }
 
     pub fn is_relation(self) -> bool {
         self.precedence() == 4
+    }
+
+    /// The scalar operator of an element-wise one (`.*` is `*` on scalars),
+    /// else the operator itself.
+    pub fn scalar(self) -> BinOp {
+        match self {
+            BinOp::EAdd => BinOp::Add,
+            BinOp::ESub => BinOp::Sub,
+            BinOp::EMul => BinOp::Mul,
+            BinOp::EDiv => BinOp::Div,
+            BinOp::EPow => BinOp::Pow,
+            op => op,
+        }
+    }
+
+    /// `^` or `.^`, which do not chain.
+    pub fn is_power(self) -> bool {
+        self.precedence() == 8
     }
 }
 
@@ -594,7 +759,28 @@ spans_struct!(StoredDefinition {
 spans_struct!(Within { name, span });
 spans_struct!(Ident { span });
 spans_struct!(Name { parts, span });
-spans_struct!(ClassDef { name, body, span });
+spans_struct!(ClassDef {
+    name,
+    body,
+    prefixes,
+    span
+});
+spans_struct!(ElementPrefixes { constraint });
+spans_struct!(Constraint {
+    name,
+    modification,
+    comment
+});
+spans_struct!(ClassExtends { modification });
+spans_struct!(EnumLiteral { name, comment });
+spans_struct!(External {
+    language,
+    call,
+    annotation,
+    annotations,
+    span
+});
+spans_struct!(ExternalCall { output, name, args });
 spans_struct!(Import {
     kind,
     comment,
@@ -607,6 +793,7 @@ spans_struct!(Extends {
     span
 });
 spans_struct!(ComponentClause {
+    prefixes,
     type_name,
     dims,
     components,
@@ -630,6 +817,7 @@ spans_struct!(ModArg {
     name,
     modification,
     description,
+    element,
     span
 });
 spans_struct!(Comment {
@@ -660,11 +848,15 @@ impl Spans for ClassBody {
                 sections,
                 annotations,
                 end_name,
+                extends,
+                external,
             } => {
                 description.spans_mut(f);
                 sections.spans_mut(f);
                 annotations.spans_mut(f);
                 end_name.spans_mut(f);
+                extends.spans_mut(f);
+                external.spans_mut(f);
             }
             ClassBody::Short {
                 base,
@@ -676,6 +868,17 @@ impl Spans for ClassBody {
                 base.spans_mut(f);
                 dims.spans_mut(f);
                 modification.spans_mut(f);
+                comment.spans_mut(f);
+            }
+            ClassBody::Enumeration {
+                literals, comment, ..
+            } => {
+                literals.spans_mut(f);
+                comment.spans_mut(f);
+            }
+            ClassBody::Der { base, wrt, comment } => {
+                base.spans_mut(f);
+                wrt.spans_mut(f);
                 comment.spans_mut(f);
             }
         }
@@ -755,6 +958,7 @@ impl Spans for EquationKind {
                 func.spans_mut(f);
                 args.spans_mut(f);
             }
+            EquationKind::When { branches } => branches.spans_mut(f),
         }
     }
 }
@@ -781,6 +985,16 @@ impl Spans for StatementKind {
             StatementKind::While { condition, body } => {
                 condition.spans_mut(f);
                 body.spans_mut(f);
+            }
+            StatementKind::When { branches } => branches.spans_mut(f),
+            StatementKind::AssignTuple {
+                targets,
+                func,
+                args,
+            } => {
+                targets.spans_mut(f);
+                func.spans_mut(f);
+                args.spans_mut(f);
             }
             StatementKind::Return | StatementKind::Break => {}
         }
@@ -811,6 +1025,26 @@ impl Spans for ExprKind {
                 start.spans_mut(f);
                 step.spans_mut(f);
                 stop.spans_mut(f);
+            }
+            ExprKind::Matrix(rows) => rows.spans_mut(f),
+            ExprKind::End => {}
+            ExprKind::Tuple(xs) => xs.spans_mut(f),
+            ExprKind::Reduce {
+                func,
+                body,
+                indices,
+            } => {
+                func.spans_mut(f);
+                body.spans_mut(f);
+                indices.spans_mut(f);
+            }
+            ExprKind::Comprehension { body, indices } => {
+                body.spans_mut(f);
+                indices.spans_mut(f);
+            }
+            ExprKind::PartialApplication { func, args } => {
+                func.spans_mut(f);
+                args.spans_mut(f);
             }
         }
     }

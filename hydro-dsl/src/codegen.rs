@@ -402,7 +402,7 @@ fn param_expr(e: &Expr, p: &TokenStream) -> TokenStream {
         Expr::Binary(op, a, b) => {
             let (a, b) = (param_expr(a, p), param_expr(b, p));
             let t = |c: TokenStream| quote!((if #c { 1.0 } else { 0.0 }));
-            match op {
+            match op.scalar() {
                 BinOp::Add => quote!((#a + #b)),
                 BinOp::Sub => quote!((#a - #b)),
                 BinOp::Mul => quote!((#a * #b)),
@@ -416,6 +416,10 @@ fn param_expr(e: &Expr, p: &TokenStream) -> TokenStream {
                 BinOp::Ne => t(quote!(#a != #b)),
                 BinOp::And => t(quote!((#a != 0.0) && (#b != 0.0))),
                 BinOp::Or => t(quote!((#a != 0.0) || (#b != 0.0))),
+                // (element-wise operators are scalar ones after `scalar()`)
+                BinOp::EAdd | BinOp::ESub | BinOp::EMul | BinOp::EDiv | BinOp::EPow => {
+                    quote!(f64::NAN)
+                }
             }
         }
         Expr::If(branches, other) => {

@@ -334,6 +334,13 @@ impl<'a> Flattener<'a> {
                     }
                 }
             }
+            ClassBody::Enumeration { .. } | ClassBody::Der { .. } => {
+                self.err(Diagnostic::error(
+                    "enumeration and `der` types are not supported yet",
+                    info.def.name.span,
+                    "declared here",
+                ));
+            }
             ClassBody::Long { sections, .. } => {
                 if info.kind() == ClassKind::Function || info.kind() == ClassKind::Package {
                     self.err(Diagnostic::error(
@@ -420,7 +427,7 @@ impl<'a> Flattener<'a> {
                                         };
                                         self.contents(b, sections, &bscope, &merged, pre, names);
                                     }
-                                    ClassBody::Short { .. } => {
+                                    _ => {
                                         self.err(Diagnostic::error(
                                             "extending a short class is not supported yet",
                                             x.span,
@@ -876,6 +883,11 @@ impl<'a> Flattener<'a> {
                 eq.span,
                 "here",
             )),
+            ast::EquationKind::When { .. } => self.err(Diagnostic::error(
+                "when-equations are not supported yet",
+                eq.span,
+                "here",
+            )),
             ast::EquationKind::Call { func, args } => {
                 if func.dotted() == "assert" {
                     let cond = args.first().and_then(|a| match a {
@@ -1066,7 +1078,7 @@ impl<'a> Flattener<'a> {
             K::Ref(r) => self.reference(r, ctx)?,
             K::Unary { op, operand } => Expr::Unary(*op, Box::new(self.expr(operand, ctx, depth)?)),
             K::Binary { op, lhs, rhs } => Expr::bin(
-                *op,
+                op.scalar(),
                 self.expr(lhs, ctx, depth)?,
                 self.expr(rhs, ctx, depth)?,
             ),
@@ -1078,7 +1090,14 @@ impl<'a> Flattener<'a> {
                 Expr::If(bs, Box::new(self.expr(else_, ctx, depth)?))
             }
             K::Call { func, args } => self.call(func, args, e.span, ctx, depth)?,
-            K::Array(_) | K::Range { .. } => {
+            K::Array(_)
+            | K::Range { .. }
+            | K::Matrix(_)
+            | K::End
+            | K::Tuple(_)
+            | K::Reduce { .. }
+            | K::Comprehension { .. }
+            | K::PartialApplication { .. } => {
                 return Err(Diagnostic::error(
                     "arrays and ranges are not supported yet",
                     e.span,

@@ -324,7 +324,7 @@ impl<'a> Lower<'a> {
                     return self.relation(*op, a, b, no_event);
                 }
                 let (ra, rb) = (self.lower(a, no_event)?, self.lower(b, no_event)?);
-                match op {
+                match op.scalar() {
                     BinOp::Add => self.add(ra, rb),
                     BinOp::Sub => self.sub(ra, rb),
                     BinOp::Mul => self.mul(ra, rb),
@@ -568,7 +568,7 @@ pub fn eval_expr(e: &Expr, var: &mut dyn FnMut(VarId) -> Option<f64>) -> Option<
         Expr::Binary(op, a, b) => {
             let (x, y) = (eval_expr(a, var)?, eval_expr(b, var)?);
             let t = |c: bool| f64::from(u8::from(c));
-            match op {
+            match op.scalar() {
                 BinOp::Add => x + y,
                 BinOp::Sub => x - y,
                 BinOp::Mul => x * y,
@@ -582,6 +582,7 @@ pub fn eval_expr(e: &Expr, var: &mut dyn FnMut(VarId) -> Option<f64>) -> Option<
                 BinOp::Ne => t(x != y),
                 BinOp::And => t(x != 0.0 && y != 0.0),
                 BinOp::Or => t(x != 0.0 || y != 0.0),
+                BinOp::EAdd | BinOp::ESub | BinOp::EMul | BinOp::EDiv | BinOp::EPow => f64::NAN,
             }
         }
         Expr::If(branches, other) => {

@@ -40,7 +40,7 @@ impl ClassInfo {
     pub fn elements(&self) -> impl Iterator<Item = &Element> {
         let sections: &[Section] = match &self.def.body {
             ClassBody::Long { sections, .. } => sections,
-            ClassBody::Short { .. } => &[],
+            _ => &[],
         };
         sections.iter().flat_map(|s| match s {
             Section::Elements { elements, .. } => elements.as_slice(),
@@ -317,7 +317,7 @@ impl Library {
                     _ => None,
                 })
                 .collect(),
-            ClassBody::Short { .. } => Vec::new(),
+            _ => Vec::new(),
         };
         self.classes.push(ClassInfo {
             name: name.clone(),

@@ -48,19 +48,13 @@ impl Printer {
     }
 
     fn class(&mut self, c: &ClassDef) {
-        let mut head = String::new();
-        if c.final_ {
-            head.push_str("final ");
-        }
+        let mut head = element_prefixes(c.final_, &c.prefixes);
         if c.encapsulated {
             head.push_str("encapsulated ");
         }
-        if c.partial {
-            head.push_str("partial ");
-        }
-        head.push_str(c.kind.keyword());
-        head.push(' ');
+        head.push_str(&class_prefixes(c));
         head.push_str(&c.name.name);
+        let constraint = constraint(&c.prefixes);
         match &c.body {
             ClassBody::Short {
                 causality,
@@ -80,6 +74,30 @@ impl Printer {
                     head.push_str(&class_mod(m));
                 }
                 head.push_str(&comment(cm));
+                head.push_str(&constraint);
+                head.push(';');
+                self.line(&head);
+            }
+            ClassBody::Enumeration {
+                literals,
+                open,
+                comment: cm,
+            } => {
+                head.push_str(" = ");
+                head.push_str(&enumeration(literals, *open));
+                head.push_str(&comment(cm));
+                head.push_str(&constraint);
+                head.push(';');
+                self.line(&head);
+            }
+            ClassBody::Der {
+                base,
+                wrt,
+                comment: cm,
+            } => {
+                let names: Vec<&str> = wrt.iter().map(|i| i.name.as_str()).collect();
+                let _ = write!(head, " = der({}, {})", base.dotted(), names.join(", "));
+                head.push_str(&comment(cm));
                 head.push(';');
                 self.line(&head);
             }
@@ -88,19 +106,55 @@ impl Printer {
                 sections,
                 annotations,
                 end_name,
+                extends,
+                external,
             } => {
+                if let Some(x) = extends {
+                    // `model extends Base(…)`: the name follows `extends`
+                    let kind_end = head.len() - c.name.name.len();
+                    head.insert_str(kind_end, "extends ");
+                    if let Some(m) = &x.modification {
+                        head.push_str(&class_mod(m));
+                    }
+                }
                 head.push_str(&desc(description));
                 self.line(&head);
                 self.indent += 1;
                 for s in sections {
                     self.section(s);
                 }
+                if let Some(x) = external {
+                    let mut s = String::from("external");
+                    if let Some(l) = &x.language {
+                        let _ = write!(s, " \"{}\"", l.value);
+                    }
+                    if let Some(call) = &x.call {
+                        s.push(' ');
+                        if let Some(o) = &call.output {
+                            let _ = write!(s, "{} = ", cref(o));
+                        }
+                        let args: Vec<String> = call.args.iter().map(|a| expr(a, 0)).collect();
+                        let _ = write!(s, "{}({})", call.name.name, args.join(", "));
+                    }
+                    if let Some(a) = &x.annotation {
+                        let _ = write!(s, " annotation{}", class_mod(a));
+                    }
+                    s.push(';');
+                    self.indent -= 1;
+                    self.line(&s);
+                    self.indent += 1;
+                    for a in &x.annotations {
+                        let text = format!("annotation{};", class_mod(a));
+                        self.line(&text);
+                    }
+                }
                 for a in annotations {
                     let text = format!("annotation{};", class_mod(a));
                     self.line(&text);
                 }
                 self.indent -= 1;
-                self.line(&format!("end {};", end_name.name));
+                // (a replaceable class's constraint follows its `end`)
+                self.line(&format!("end {}{constraint};", end_name.name));
             }
         }
     }
@@ -189,46 +243,7 @@ impl Printer {
             }
             Element::Class(c) => self.class(c),
             Element::Component(c) => {
-                let mut s = String::new();
-                if c.final_ {
-                    s.push_str("final ");
-                }
-                match c.connection {
-                    Some(Connection::Flow) => s.push_str("flow "),
-                    Some(Connection::Stream) => s.push_str("stream "),
-                    None => {}
-                }
-                match c.variability {
-                    Some(Variability::Discrete) => s.push_str("discrete "),
-                    Some(Variability::Parameter) => s.push_str("parameter "),
-                    Some(Variability::Constant) => s.push_str("constant "),
-                    None => {}
-                }
-                if let Some(k) = c.causality {
-                    s.push_str(causality_kw(k));
-                    s.push(' ');
-                }
-                s.push_str(&c.type_name.dotted());
-                s.push_str(&subscripts(&c.dims));
-                s.push(' ');
-                let decls: Vec<String> = c
-                    .components
-                    .iter()
-                    .map(|d| {
-                        let mut t = d.name.name.clone();
-                        t.push_str(&subscripts(&d.dims));
-                        if let Some(m) = &d.modification {
-                            t.push_str(&modification(m));
-                        }
-                        if let Some(cond) = &d.condition {
-                            let _ = write!(t, " if {}", expr(cond, 0));
-                        }
-                        t.push_str(&comment(&d.comment));
-                        t
-                    })
-                    .collect();
-                s.push_str(&decls.join(", "));
-                s.push(';');
+                let s = format!("{};", component_clause(c));
                 self.line(&s);
             }
         }
@@ -277,6 +292,18 @@ impl Printer {
                 }
                 self.indent -= 1;
                 self.line(&format!("end for{cm};"));
+            }
+            EquationKind::When { branches } => {
+                for (i, (c, body)) in branches.iter().enumerate() {
+                    let kw = if i == 0 { "when" } else { "elsewhen" };
+                    self.line(&format!("{kw} {} then", expr(c, 0)));
+                    self.indent += 1;
+                    for q in body {
+                        self.equation(q);
+                    }
+                    self.indent -= 1;
+                }
+                self.line(&format!("end when{cm};"));
             }
         }
     }
@@ -328,9 +355,157 @@ impl Printer {
                 self.indent -= 1;
                 self.line(&format!("end while{cm};"));
             }
+            StatementKind::When { branches } => {
+                for (i, (c, body)) in branches.iter().enumerate() {
+                    let kw = if i == 0 { "when" } else { "elsewhen" };
+                    self.line(&format!("{kw} {} then", expr(c, 0)));
+                    self.indent += 1;
+                    for q in body {
+                        self.statement(q);
+                    }
+                    self.indent -= 1;
+                }
+                self.line(&format!("end when{cm};"));
+            }
+            StatementKind::AssignTuple {
+                targets,
+                func,
+                args,
+            } => {
+                let t: Vec<String> = targets
+                    .iter()
+                    .map(|t| t.as_ref().map(cref).unwrap_or_default())
+                    .collect();
+                self.line(&format!(
+                    "({}) := {}({}){cm};",
+                    t.join(", "),
+                    func.dotted(),
+                    call_args(args)
+                ));
+            }
             StatementKind::Return => self.line(&format!("return{cm};")),
             StatementKind::Break => self.line(&format!("break{cm};")),
         }
+    }
+}
+
+/// `redeclare final inner outer replaceable ` as written.
+fn element_prefixes(final_: bool, p: &ElementPrefixes) -> String {
+    let mut s = String::new();
+    for (on, kw) in [
+        (p.redeclare, "redeclare "),
+        (final_, "final "),
+        (p.inner, "inner "),
+        (p.outer, "outer "),
+        (p.replaceable, "replaceable "),
+    ] {
+        if on {
+            s.push_str(kw);
+        }
+    }
+    s
+}
+
+/// `partial expandable connector `, `pure operator function `, …
+fn class_prefixes(c: &ClassDef) -> String {
+    let mut s = String::new();
+    if c.partial {
+        s.push_str("partial ");
+    }
+    if c.expandable {
+        s.push_str("expandable ");
+    }
+    match c.purity {
+        Some(Purity::Pure) => s.push_str("pure "),
+        Some(Purity::Impure) => s.push_str("impure "),
+        None => {}
+    }
+    if c.operator {
+        s.push_str("operator ");
+    }
+    s.push_str(c.kind.keyword());
+    s.push(' ');
+    s
+}
+
+/// ` constrainedby Base(…) "description"`, or nothing.
+fn constraint(p: &ElementPrefixes) -> String {
+    match &p.constraint {
+        Some(c) => {
+            let mut s = format!(" constrainedby {}", c.name.dotted());
+            if let Some(m) = &c.modification {
+                s.push_str(&class_mod(m));
+            }
+            s.push_str(&comment(&c.comment));
+            s
+        }
+        None => String::new(),
+    }
+}
+
+fn enumeration(literals: &[EnumLiteral], open: bool) -> String {
+    if open {
+        return "enumeration(:)".to_string();
+    }
+    let lits: Vec<String> = literals
+        .iter()
+        .map(|l| format!("{}{}", l.name.name, comment(&l.comment)))
+        .collect();
+    format!("enumeration({})", lits.join(", "))
+}
+
+/// A component clause without the `;`.
+fn component_clause(c: &ComponentClause) -> String {
+    let mut s = element_prefixes(c.final_, &c.prefixes);
+    match c.connection {
+        Some(Connection::Flow) => s.push_str("flow "),
+        Some(Connection::Stream) => s.push_str("stream "),
+        None => {}
+    }
+    match c.variability {
+        Some(Variability::Discrete) => s.push_str("discrete "),
+        Some(Variability::Parameter) => s.push_str("parameter "),
+        Some(Variability::Constant) => s.push_str("constant "),
+        None => {}
+    }
+    if let Some(k) = c.causality {
+        s.push_str(causality_kw(k));
+        s.push(' ');
+    }
+    s.push_str(&c.type_name.dotted());
+    s.push_str(&subscripts(&c.dims));
+    s.push(' ');
+    let decls: Vec<String> = c
+        .components
+        .iter()
+        .map(|d| {
+            let mut t = d.name.name.clone();
+            t.push_str(&subscripts(&d.dims));
+            if let Some(m) = &d.modification {
+                t.push_str(&modification(m));
+            }
+            if let Some(cond) = &d.condition {
+                let _ = write!(t, " if {}", expr(cond, 0));
+            }
+            t.push_str(&comment(&d.comment));
+            t
+        })
+        .collect();
+    s.push_str(&decls.join(", "));
+    s.push_str(&constraint(&c.prefixes));
+    s
+}
+
+/// The element of a `redeclare`/`replaceable` modification argument.
+fn mod_element(e: &Element) -> String {
+    match e {
+        Element::Component(c) => component_clause(c),
+        Element::Class(c) => {
+            let mut p = Printer::default();
+            p.class(c);
+            p.out.trim_end().trim_end_matches(';').to_string()
+        }
+        Element::Import(_) | Element::Extends(_) => String::new(),
     }
 }
 
@@ -373,11 +548,18 @@ fn class_mod(m: &ClassMod) -> String {
         .iter()
         .map(|a| {
             let mut s = String::new();
+            if a.redeclare {
+                s.push_str("redeclare ");
+            }
             if a.each {
                 s.push_str("each ");
             }
             if a.final_ {
                 s.push_str("final ");
+            }
+            if let Some(e) = &a.element {
+                s.push_str(&mod_element(e));
+                return s;
             }
             s.push_str(&a.name.dotted());
             if let Some(m) = &a.modification {
@@ -430,6 +612,10 @@ fn cref(r: &ComponentRef) -> String {
     s
 }
 
+fn for_clause(body: &Expr, indices: &[ForIndex]) -> String {
+    format!("{} for {}", expr(body, 0), for_indices(indices))
+}
+
 fn call_args(args: &[Arg]) -> String {
     args.iter()
         .map(|a| match a {
@@ -465,6 +651,34 @@ fn expr(e: &Expr, min: u8) -> String {
         ExprKind::String(s) => format!("\"{}\"", s.value),
         ExprKind::Ref(r) => cref(r),
         ExprKind::Call { func, args } => format!("{}({})", func.dotted(), call_args(args)),
+        ExprKind::Reduce {
+            func,
+            body,
+            indices,
+        } => format!("{}({})", func.dotted(), for_clause(body, indices)),
+        ExprKind::Comprehension { body, indices } => format!("{{{}}}", for_clause(body, indices)),
+        ExprKind::Matrix(rows) => {
+            let rows: Vec<String> = rows
+                .iter()
+                .map(|r| r.iter().map(|e| expr(e, 0)).collect::<Vec<_>>().join(", "))
+                .collect();
+            format!("[{}]", rows.join("; "))
+        }
+        ExprKind::End => "end".to_string(),
+        ExprKind::Tuple(items) => {
+            let items: Vec<String> = items
+                .iter()
+                .map(|i| i.as_ref().map(|e| expr(e, 0)).unwrap_or_default())
+                .collect();
+            format!("({})", items.join(", "))
+        }
+        ExprKind::PartialApplication { func, args } => {
+            let args: Vec<String> = args
+                .iter()
+                .map(|(n, e)| format!("{} = {}", n.name, expr(e, 0)))
+                .collect();
+            format!("function {}({})", func.dotted(), args.join(", "))
+        }
         ExprKind::Array(items) => format!(
             "{{{}}}",
             items
@@ -501,7 +715,7 @@ fn expr(e: &Expr, min: u8) -> String {
             let (lmin, rmin) = if op.is_relation() {
                 // Relations do not chain.
                 (p + 1, p + 1)
-            } else if *op == BinOp::Pow {
+            } else if op.is_power() {
                 // `a^b` takes primaries on both sides (plus a signed exponent).
                 (PRIMARY, p + 1)
             } else {

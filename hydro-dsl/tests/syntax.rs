@@ -96,6 +96,32 @@ fn sexpr(e: &Expr) -> String {
             Some(s) => format!("(: {} {} {})", sexpr(start), sexpr(s), sexpr(stop)),
             None => format!("(: {} {})", sexpr(start), sexpr(stop)),
         },
+        ExprKind::Matrix(rows) => {
+            let rows: Vec<String> = rows
+                .iter()
+                .map(|r| r.iter().map(sexpr).collect::<Vec<_>>().join(","))
+                .collect();
+            format!("[{}]", rows.join(";"))
+        }
+        ExprKind::End => "end".to_string(),
+        ExprKind::Tuple(xs) => {
+            let xs: Vec<String> = xs
+                .iter()
+                .map(|x| x.as_ref().map(sexpr).unwrap_or_default())
+                .collect();
+            format!("(tuple {})", xs.join(","))
+        }
+        ExprKind::Reduce {
+            func,
+            body,
+            indices,
+        } => format!("({} {} for {})", func.dotted(), sexpr(body), indices.len()),
+        ExprKind::Comprehension { body, indices } => {
+            format!("({{}} {} for {})", sexpr(body), indices.len())
+        }
+        ExprKind::PartialApplication { func, args } => {
+            format!("(function {} {})", func.dotted(), args.len())
+        }
     }
 }
 

@@ -13,6 +13,12 @@ use crate::source::{FileId, Span};
 
 type R<T> = Result<T, Diagnostic>;
 
+/// The arguments of a call, or the body and iterators of a reduction.
+enum CallArgs {
+    Args(Vec<Arg>),
+    Reduce(Expr, Vec<ForIndex>),
+}
+
 pub(super) struct Builder {
     pub file: FileId,
     /// Problems that do not stop the build (a mismatched `end` name).
@@ -23,9 +29,10 @@ fn prefix_op(p: &Pair<'_>) -> Option<UnOp> {
     if p.as_rule() != Rule::prefix_op {
         return None;
     }
+    // (`.-` and `.+` are the same operators as `-` and `+` on any operand)
     Some(match p.as_str() {
-        "-" => UnOp::Neg,
-        "+" => UnOp::Plus,
+        "-" | ".-" => UnOp::Neg,
+        "+" | ".+" => UnOp::Plus,
         _ => UnOp::Not,
     })
 }
@@ -47,7 +54,12 @@ fn infix_op(p: &Pair<'_>) -> Option<BinOp> {
         "-" => BinOp::Sub,
         "*" => BinOp::Mul,
         "/" => BinOp::Div,
-        _ => BinOp::Pow,
+        "^" => BinOp::Pow,
+        ".+" => BinOp::EAdd,
+        ".-" => BinOp::ESub,
+        ".*" => BinOp::EMul,
+        "./" => BinOp::EDiv,
+        _ => BinOp::EPow,
     })
 }
 
@@ -149,37 +161,38 @@ impl Builder {
 
     fn class_definition(&mut self, pair: Pair<'_>) -> R<ClassDef> {
         let span = self.span(&pair);
-        let mut encapsulated = false;
-        let mut partial = false;
-        let mut kind = ClassKind::Model;
+        let mut def = ClassDef {
+            final_: false,
+            encapsulated: false,
+            partial: false,
+            expandable: false,
+            operator: false,
+            purity: None,
+            kind: ClassKind::Model,
+            name: Ident {
+                name: String::new(),
+                span,
+            },
+            body: ClassBody::Enumeration {
+                literals: Vec::new(),
+                open: false,
+                comment: Comment::default(),
+            },
+            prefixes: ElementPrefixes::default(),
+            span,
+        };
         for p in kids(pair) {
             match p.as_rule() {
-                Rule::encapsulated_kw => encapsulated = true,
-                Rule::partial_kw => partial = true,
-                Rule::class_kind => kind = self.class_kind(p)?,
+                Rule::encapsulated_kw => def.encapsulated = true,
+                Rule::partial_kw => def.partial = true,
+                Rule::class_kind => self.class_kind(p, &mut def)?,
                 Rule::long_class => {
-                    let (name, body) = self.long_class(p)?;
-                    return Ok(ClassDef {
-                        final_: false,
-                        encapsulated,
-                        partial,
-                        kind,
-                        name,
-                        body,
-                        span,
-                    });
+                    (def.name, def.body) = self.long_class(p)?;
+                    return Ok(def);
                 }
                 Rule::short_class => {
-                    let (name, body) = self.short_class(p)?;
-                    return Ok(ClassDef {
-                        final_: false,
-                        encapsulated,
-                        partial,
-                        kind,
-                        name,
-                        body,
-                        span,
-                    });
+                    (def.name, def.body) = self.short_class(p)?;
+                    return Ok(def);
                 }
                 _ => return Err(self.internal(&p)),
             }
@@ -187,22 +200,38 @@ impl Builder {
         Err(self.missing(span, "class body"))
     }
 
-    fn class_kind(&self, pair: Pair<'_>) -> R<ClassKind> {
+    /// The kind of a class and the prefixes that go with it (`expandable
+    /// connector`, `pure operator function`, …).
+    fn class_kind(&self, pair: Pair<'_>, def: &mut ClassDef) -> R<()> {
         let span = self.span(&pair);
-        let Some(p) = kids(pair).next() else {
-            return Err(self.missing(span, "class kind"));
+        let mut kind = None;
+        for p in kids(pair) {
+            match p.as_rule() {
+                Rule::expandable_kw => def.expandable = true,
+                Rule::pure_kw => def.purity = Some(Purity::Pure),
+                Rule::impure_kw => def.purity = Some(Purity::Impure),
+                Rule::operator_kw => def.operator = true,
+                Rule::model_kw => kind = Some(ClassKind::Model),
+                Rule::block_kw => kind = Some(ClassKind::Block),
+                Rule::connector_kw => kind = Some(ClassKind::Connector),
+                Rule::function_kw => kind = Some(ClassKind::Function),
+                Rule::type_kw => kind = Some(ClassKind::Type),
+                Rule::package_kw => kind = Some(ClassKind::Package),
+                Rule::record_kw => kind = Some(ClassKind::Record),
+                Rule::class_kw => kind = Some(ClassKind::Class),
+                _ => return Err(self.internal(&p)),
+            }
+        }
+        def.kind = match kind {
+            Some(k) => k,
+            // `operator` alone is a kind of its own
+            None if def.operator => {
+                def.operator = false;
+                ClassKind::Operator
+            }
+            None => return Err(self.missing(span, "class kind")),
         };
-        Ok(match p.as_rule() {
-            Rule::model_kw => ClassKind::Model,
-            Rule::block_kw => ClassKind::Block,
-            Rule::connector_kw => ClassKind::Connector,
-            Rule::function_kw => ClassKind::Function,
-            Rule::type_kw => ClassKind::Type,
-            Rule::package_kw => ClassKind::Package,
-            Rule::record_kw => ClassKind::Record,
-            Rule::class_kw => ClassKind::Class,
-            _ => return Err(self.internal(&p)),
-        })
+        Ok(())
     }
 
     fn long_class(&mut self, pair: Pair<'_>) -> R<(Ident, ClassBody)> {
@@ -212,12 +241,23 @@ impl Builder {
         let mut description = Vec::new();
         let mut sections = Vec::new();
         let mut annotations = Vec::new();
+        let mut extends = None;
+        let mut external = None;
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::IDENT if name.is_none() => name = Some(self.ident(&p)),
                 Rule::IDENT => end_name = Some(self.ident(&p)),
+                Rule::extends_kw => extends = Some(ClassExtends { modification: None }),
+                Rule::class_modification => {
+                    let m = self.class_mod(p)?;
+                    if let Some(x) = &mut extends {
+                        x.modification = Some(m);
+                    }
+                }
                 Rule::description => description = self.description(p)?,
-                Rule::composition => self.composition(p, &mut sections, &mut annotations)?,
+                Rule::composition => {
+                    external = self.composition(p, &mut sections, &mut annotations)?
+                }
                 Rule::end_kw => {}
                 _ => return Err(self.internal(&p)),
             }
@@ -249,6 +289,8 @@ impl Builder {
                 sections,
                 annotations,
                 end_name,
+                extends,
+                external,
             },
         ))
     }
@@ -261,9 +303,63 @@ impl Builder {
         let mut dims = Vec::new();
         let mut modification = None;
         let mut comment = Comment::default();
+        let mut enumeration = None;
+        let mut der = None;
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::IDENT => name = Some(self.ident(&p)),
+                Rule::enumeration_spec => {
+                    let mut literals = Vec::new();
+                    let mut open = false;
+                    // (not `kids`: the `:` of `enumeration(:)` matters here)
+                    for q in p
+                        .into_inner()
+                        .filter(|q| !super::tree::dropped(q.as_rule()))
+                    {
+                        match q.as_rule() {
+                            Rule::enumeration_kw => {}
+                            Rule::COLON => open = true,
+                            Rule::enum_literal => {
+                                let mut lit_name = None;
+                                let mut lit_comment = Comment::default();
+                                for r in kids(q) {
+                                    match r.as_rule() {
+                                        Rule::IDENT => lit_name = Some(self.ident(&r)),
+                                        Rule::description => {
+                                            lit_comment.description = self.description(r)?
+                                        }
+                                        Rule::annotation_clause => {
+                                            lit_comment.annotation = Some(self.annotation(r)?)
+                                        }
+                                        _ => return Err(self.internal(&r)),
+                                    }
+                                }
+                                let Some(n) = lit_name else {
+                                    return Err(self.missing(span, "enumeration literal"));
+                                };
+                                literals.push(EnumLiteral {
+                                    name: n,
+                                    comment: lit_comment,
+                                });
+                            }
+                            _ => return Err(self.internal(&q)),
+                        }
+                    }
+                    enumeration = Some((literals, open));
+                }
+                Rule::der_spec => {
+                    let mut b = None;
+                    let mut wrt = Vec::new();
+                    for q in kids(p) {
+                        match q.as_rule() {
+                            Rule::der_word => {}
+                            Rule::type_name => b = Some(self.type_name(q)?),
+                            Rule::IDENT => wrt.push(self.ident(&q)),
+                            _ => return Err(self.internal(&q)),
+                        }
+                    }
+                    der = Some((b, wrt));
+                }
                 Rule::base_prefix => {
                     for q in kids(p) {
                         causality = Some(self.causality(&q)?);
@@ -277,8 +373,27 @@ impl Builder {
                 _ => return Err(self.internal(&p)),
             }
         }
-        let (Some(name), Some(base)) = (name, base) else {
+        let Some(name) = name else {
             return Err(self.missing(span, "short class name"));
+        };
+        if let Some((literals, open)) = enumeration {
+            return Ok((
+                name,
+                ClassBody::Enumeration {
+                    literals,
+                    open,
+                    comment,
+                },
+            ));
+        }
+        if let Some((b, wrt)) = der {
+            let Some(base) = b else {
+                return Err(self.missing(span, "der base"));
+            };
+            return Ok((name, ClassBody::Der { base, wrt, comment }));
+        }
+        let Some(base) = base else {
+            return Err(self.missing(span, "short class base"));
         };
         Ok((
             name,
@@ -292,12 +407,14 @@ impl Builder {
         ))
     }
 
+    /// The sections of a long class; returns its external clause, if any.
     fn composition(
         &mut self,
         pair: Pair<'_>,
         sections: &mut Vec<Section>,
         annotations: &mut Vec<ClassMod>,
-    ) -> R<()> {
+    ) -> R<Option<Box<External>>> {
+        let mut external = None;
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::element_list => {
@@ -370,10 +487,53 @@ impl Builder {
                         span,
                     });
                 }
+                Rule::external_clause => external = Some(Box::new(self.external(p)?)),
                 _ => return Err(self.internal(&p)),
             }
         }
-        Ok(())
+        Ok(external)
+    }
+
+    fn external(&mut self, pair: Pair<'_>) -> R<External> {
+        let span = self.span(&pair);
+        let mut ext = External {
+            language: None,
+            call: None,
+            annotation: None,
+            annotations: Vec::new(),
+            span,
+        };
+        for p in kids(pair) {
+            match p.as_rule() {
+                Rule::external_kw => {}
+                Rule::STRING => ext.language = Some(self.string(&p)),
+                Rule::external_call => {
+                    let mut output = None;
+                    let mut name = None;
+                    let mut args = Vec::new();
+                    for q in kids(p) {
+                        match q.as_rule() {
+                            Rule::component_reference => output = Some(self.component_ref(q)?),
+                            Rule::IDENT => name = Some(self.ident(&q)),
+                            Rule::expression => args.push(self.expression(q)?),
+                            _ => return Err(self.internal(&q)),
+                        }
+                    }
+                    let Some(name) = name else {
+                        return Err(self.missing(span, "external function name"));
+                    };
+                    ext.call = Some(ExternalCall { output, name, args });
+                }
+                Rule::annotation_clause
+                    if ext.annotation.is_none() && ext.annotations.is_empty() =>
+                {
+                    ext.annotation = Some(self.annotation(p)?)
+                }
+                Rule::annotation_clause => ext.annotations.push(self.annotation(p)?),
+                _ => return Err(self.internal(&p)),
+            }
+        }
+        Ok(ext)
     }
 
     fn element_list(&mut self, pair: Pair<'_>, annotations: &mut Vec<ClassMod>) -> R<Vec<Element>> {
@@ -398,24 +558,72 @@ impl Builder {
         match p.as_rule() {
             Rule::import_clause => Ok(Element::Import(self.import(p)?)),
             Rule::extends_clause => Ok(Element::Extends(self.extends(p)?)),
-            Rule::class_element => {
-                let mut final_ = false;
-                for q in kids(p) {
-                    match q.as_rule() {
-                        Rule::final_kw => final_ = true,
-                        Rule::class_definition => {
-                            let mut c = self.class_definition(q)?;
-                            c.final_ = final_;
-                            return Ok(Element::Class(Box::new(c)));
-                        }
-                        _ => return Err(self.internal(&q)),
-                    }
-                }
-                Err(self.missing(span, "class definition"))
-            }
-            Rule::component_clause => Ok(Element::Component(self.component_clause(p)?)),
+            Rule::declaration => self.declaration(p),
             _ => Err(self.internal(&p)),
         }
+    }
+
+    /// A component clause or a class definition with its element prefixes.
+    fn declaration(&mut self, pair: Pair<'_>) -> R<Element> {
+        let span = self.span(&pair);
+        let mut prefixes = ElementPrefixes::default();
+        let mut final_ = false;
+        let mut element = None;
+        for p in kids(pair) {
+            match p.as_rule() {
+                Rule::redeclare_kw => prefixes.redeclare = true,
+                Rule::final_kw => final_ = true,
+                Rule::inner_kw => prefixes.inner = true,
+                Rule::outer_kw => prefixes.outer = true,
+                Rule::replaceable_kw => prefixes.replaceable = true,
+                Rule::constraining_clause => prefixes.constraint = Some(self.constraint(p)?),
+                Rule::class_definition => {
+                    element = Some(Element::Class(Box::new(self.class_definition(p)?)))
+                }
+                Rule::component_clause => {
+                    element = Some(Element::Component(self.component_clause(p)?))
+                }
+                _ => return Err(self.internal(&p)),
+            }
+        }
+        match element {
+            Some(Element::Class(mut c)) => {
+                c.final_ = final_;
+                c.prefixes = prefixes;
+                Ok(Element::Class(c))
+            }
+            Some(Element::Component(mut c)) => {
+                c.final_ = final_;
+                c.prefixes = prefixes;
+                Ok(Element::Component(c))
+            }
+            _ => Err(self.missing(span, "declaration")),
+        }
+    }
+
+    fn constraint(&mut self, pair: Pair<'_>) -> R<Constraint> {
+        let span = self.span(&pair);
+        let mut name = None;
+        let mut modification = None;
+        let mut comment = Comment::default();
+        for p in kids(pair) {
+            match p.as_rule() {
+                Rule::constrainedby_kw => {}
+                Rule::type_name => name = Some(self.type_name(p)?),
+                Rule::class_modification => modification = Some(self.class_mod(p)?),
+                Rule::description => comment.description = self.description(p)?,
+                Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
+                _ => return Err(self.internal(&p)),
+            }
+        }
+        let Some(name) = name else {
+            return Err(self.missing(span, "constraining class"));
+        };
+        Ok(Constraint {
+            name,
+            modification,
+            comment,
+        })
     }
 
     fn import(&mut self, pair: Pair<'_>) -> R<Import> {
@@ -518,6 +726,7 @@ impl Builder {
         let span = self.span(&pair);
         let mut clause = ComponentClause {
             final_: false,
+            prefixes: ElementPrefixes::default(),
             connection: None,
             variability: None,
             causality: None,
@@ -532,7 +741,6 @@ impl Builder {
         };
         for p in kids(pair) {
             match p.as_rule() {
-                Rule::final_kw => clause.final_ = true,
                 // The type prefixes (the grammar's silent type_prefix).
                 Rule::flow_kw => clause.connection = Some(Connection::Flow),
                 Rule::stream_kw => clause.connection = Some(Connection::Stream),
@@ -623,21 +831,132 @@ impl Builder {
                 },
                 modification: None,
                 description: Vec::new(),
+                redeclare: false,
+                element: None,
                 span: aspan,
             };
             for q in kids(p) {
                 match q.as_rule() {
+                    Rule::redeclare_kw => arg.redeclare = true,
                     Rule::each_kw => arg.each = true,
                     Rule::final_kw => arg.final_ = true,
                     Rule::name => arg.name = self.name(q)?,
                     Rule::modification => arg.modification = Some(self.modification(q)?),
                     Rule::description => arg.description = self.description(q)?,
+                    Rule::mod_replaceable | Rule::mod_element => {
+                        let e = self.mod_element(q)?;
+                        let (name, ispan) = match &e {
+                            Element::Class(c) => (c.name.name.clone(), c.name.span),
+                            Element::Component(c) => match c.components.first() {
+                                Some(d) => (d.name.name.clone(), d.name.span),
+                                None => return Err(self.missing(aspan, "redeclared component")),
+                            },
+                            _ => return Err(self.missing(aspan, "redeclared element")),
+                        };
+                        arg.name = Name {
+                            global: false,
+                            parts: vec![Ident { name, span: ispan }],
+                            span: ispan,
+                        };
+                        arg.element = Some(Box::new(e));
+                    }
                     _ => return Err(self.internal(&q)),
                 }
             }
             args.push(arg);
         }
         Ok(ClassMod { args, span })
+    }
+
+    /// The element of a `redeclare` or `replaceable` modification argument.
+    fn mod_element(&mut self, pair: Pair<'_>) -> R<Element> {
+        let span = self.span(&pair);
+        if pair.as_rule() == Rule::mod_replaceable {
+            let mut element = None;
+            let mut constraint = None;
+            for q in kids(pair) {
+                match q.as_rule() {
+                    Rule::replaceable_kw => {}
+                    Rule::mod_element => element = Some(self.mod_element(q)?),
+                    Rule::constraining_clause => constraint = Some(self.constraint(q)?),
+                    _ => return Err(self.internal(&q)),
+                }
+            }
+            return match element {
+                Some(Element::Class(mut c)) => {
+                    c.prefixes.replaceable = true;
+                    c.prefixes.constraint = constraint;
+                    Ok(Element::Class(c))
+                }
+                Some(Element::Component(mut c)) => {
+                    c.prefixes.replaceable = true;
+                    c.prefixes.constraint = constraint;
+                    Ok(Element::Component(c))
+                }
+                _ => Err(self.missing(span, "replaceable element")),
+            };
+        }
+        // A short class definition, or a component clause of one declaration.
+        let mut def = ClassDef {
+            final_: false,
+            encapsulated: false,
+            partial: false,
+            expandable: false,
+            operator: false,
+            purity: None,
+            kind: ClassKind::Model,
+            name: Ident {
+                name: String::new(),
+                span,
+            },
+            body: ClassBody::Enumeration {
+                literals: Vec::new(),
+                open: false,
+                comment: Comment::default(),
+            },
+            prefixes: ElementPrefixes::default(),
+            span,
+        };
+        let mut is_class = false;
+        let mut clause = ComponentClause {
+            final_: false,
+            prefixes: ElementPrefixes::default(),
+            connection: None,
+            variability: None,
+            causality: None,
+            type_name: Name {
+                global: false,
+                parts: Vec::new(),
+                span,
+            },
+            dims: Vec::new(),
+            components: Vec::new(),
+            span,
+        };
+        for q in kids(pair) {
+            match q.as_rule() {
+                Rule::class_kind => {
+                    is_class = true;
+                    self.class_kind(q, &mut def)?;
+                }
+                Rule::short_class => (def.name, def.body) = self.short_class(q)?,
+                Rule::flow_kw => clause.connection = Some(Connection::Flow),
+                Rule::stream_kw => clause.connection = Some(Connection::Stream),
+                Rule::discrete_kw => clause.variability = Some(Variability::Discrete),
+                Rule::parameter_kw => clause.variability = Some(Variability::Parameter),
+                Rule::constant_kw => clause.variability = Some(Variability::Constant),
+                Rule::input_kw | Rule::output_kw => clause.causality = Some(self.causality(&q)?),
+                Rule::type_name => clause.type_name = self.type_name(q)?,
+                Rule::array_subscripts => clause.dims = self.subscripts(q)?,
+                Rule::component_declaration => clause.components.push(self.component_decl(q)?),
+                _ => return Err(self.internal(&q)),
+            }
+        }
+        Ok(if is_class {
+            Element::Class(Box::new(def))
+        } else {
+            Element::Component(clause)
+        })
     }
 
     fn annotation(&mut self, pair: Pair<'_>) -> R<ClassMod> {
@@ -685,6 +1004,7 @@ impl Builder {
                 }
                 Rule::call_equation => {
                     let (func, args) = self.call_parts(p)?;
+                    let args = self.plain_args(args, span)?;
                     kind = Some(EquationKind::Call { func, args });
                 }
                 Rule::connect_clause => {
@@ -708,6 +1028,10 @@ impl Builder {
                 Rule::for_equation => {
                     let (indices, body) = self.for_parts(p, Rule::eq_block, Self::eq_block)?;
                     kind = Some(EquationKind::For { indices, body });
+                }
+                Rule::when_equation => {
+                    let branches = self.when_parts(p, span, Rule::eq_branch, Self::eq_block)?;
+                    kind = Some(EquationKind::When { branches });
                 }
                 Rule::description => comment.description = self.description(p)?,
                 Rule::annotation_clause => comment.annotation = Some(self.annotation(p)?),
@@ -751,6 +1075,32 @@ impl Builder {
             }
         }
         Ok((branches, else_))
+    }
+
+    /// The branches of a when-equation or when-statement.
+    #[allow(clippy::type_complexity)]
+    fn when_parts<T>(
+        &mut self,
+        pair: Pair<'_>,
+        span: Span,
+        branch_rule: Rule,
+        block: fn(&mut Self, Pair<'_>) -> R<Vec<T>>,
+    ) -> R<Vec<(Expr, Vec<T>)>> {
+        let mut branches = Vec::new();
+        for q in kids(pair) {
+            match q.as_rule() {
+                r if r == branch_rule => {
+                    let mut it = kids(q);
+                    let (Some(c), Some(_then), Some(b)) = (it.next(), it.next(), it.next()) else {
+                        return Err(self.missing(span, "when branch"));
+                    };
+                    branches.push((self.expression(c)?, block(self, b)?));
+                }
+                Rule::when_kw | Rule::elsewhen_kw | Rule::end_kw => {}
+                _ => return Err(self.internal(&q)),
+            }
+        }
+        Ok(branches)
     }
 
     /// The indices and the body of a for-equation or for-statement.
@@ -797,25 +1147,27 @@ impl Builder {
         Ok(out)
     }
 
-    fn call_parts(&mut self, pair: Pair<'_>) -> R<(Name, Vec<Arg>)> {
+    /// The name and the arguments of a call equation or statement, or of
+    /// `initial()` and `pure(…)`, whose names are keywords.
+    fn call_parts(&mut self, pair: Pair<'_>) -> R<(Name, CallArgs)> {
         let span = self.span(&pair);
         let mut func = None;
-        let mut args = Vec::new();
+        let mut args = CallArgs::Args(Vec::new());
         for p in kids(pair) {
             match p.as_rule() {
                 Rule::name => func = Some(self.name(p)?),
-                Rule::initial_kw => {
+                Rule::initial_kw | Rule::pure_kw => {
                     let s = self.span(&p);
                     func = Some(Name {
                         global: false,
                         parts: vec![Ident {
-                            name: "initial".into(),
+                            name: p.as_str().trim().to_string(),
                             span: s,
                         }],
                         span: s,
                     });
                 }
-                Rule::function_call_args => args = self.call_args(p)?,
+                Rule::function_call_args => args = self.call_or_reduce_args(p)?,
                 _ => return Err(self.internal(&p)),
             }
         }
@@ -825,10 +1177,45 @@ impl Builder {
         Ok((func, args))
     }
 
+    fn plain_args(&self, args: CallArgs, span: Span) -> R<Vec<Arg>> {
+        match args {
+            CallArgs::Args(a) => Ok(a),
+            CallArgs::Reduce(..) => Err(Diagnostic::error(
+                "a reduction `f(e for i in r)` is an expression, not an equation or a statement",
+                span,
+                "here",
+            )),
+        }
+    }
+
+    /// Arguments that must not be a reduction (a call equation or statement).
     fn call_args(&mut self, pair: Pair<'_>) -> R<Vec<Arg>> {
+        let span = self.span(&pair);
+        match self.call_or_reduce_args(pair)? {
+            CallArgs::Args(a) => Ok(a),
+            CallArgs::Reduce(..) => Err(Diagnostic::error(
+                "a reduction `f(e for i in r)` is an expression, not a call statement",
+                span,
+                "here",
+            )),
+        }
+    }
+
+    /// The arguments of a call: a list, or the body and the iterators of a
+    /// reduction `sum(e for i in r)`.
+    fn call_or_reduce_args(&mut self, pair: Pair<'_>) -> R<CallArgs> {
         let mut args = Vec::new();
+        let mut indices = None;
         for p in kids(pair) {
             let span = self.span(&p);
+            match p.as_rule() {
+                Rule::for_kw => continue,
+                Rule::for_indices => {
+                    indices = Some(self.for_indices(p)?);
+                    continue;
+                }
+                _ => {}
+            }
             let Some(q) = kids(p).next() else {
                 return Err(self.missing(span, "argument"));
             };
@@ -838,7 +1225,16 @@ impl Builder {
                     let (Some(n), Some(e)) = (it.next(), it.next()) else {
                         return Err(self.missing(span, "named argument"));
                     };
-                    args.push(Arg::Named(self.ident(&n), self.expression(e)?));
+                    let value = if e.as_rule() == Rule::partial_application {
+                        self.partial_application(e)?
+                    } else {
+                        self.expression(e)?
+                    };
+                    args.push(Arg::Named(self.ident(&n), value));
+                }
+                Rule::partial_application => {
+                    let e = self.partial_application(q)?;
+                    args.push(Arg::Positional(e));
                 }
                 Rule::expression => {
                     if let Some(Arg::Named(n, _)) = args.last() {
@@ -855,7 +1251,47 @@ impl Builder {
                 _ => return Err(self.internal(&q)),
             }
         }
-        Ok(args)
+        if let Some(indices) = indices {
+            return match (args.pop(), args.is_empty()) {
+                (Some(Arg::Positional(body)), true) => Ok(CallArgs::Reduce(body, indices)),
+                _ => Err(self.missing(self.span(&pair), "reduction body")),
+            };
+        }
+        Ok(CallArgs::Args(args))
+    }
+
+    /// `function f(k = 1)` as an argument.
+    fn partial_application(&mut self, pair: Pair<'_>) -> R<Expr> {
+        let span = self.span(&pair);
+        let mut func = None;
+        let mut args = Vec::new();
+        for p in kids(pair) {
+            match p.as_rule() {
+                Rule::function_kw => {}
+                Rule::type_name => func = Some(self.type_name(p)?),
+                Rule::named_argument => {
+                    let mut it = kids(p);
+                    let (Some(n), Some(e)) = (it.next(), it.next()) else {
+                        return Err(self.missing(span, "named argument"));
+                    };
+                    let name = self.ident(&n);
+                    let value = if e.as_rule() == Rule::partial_application {
+                        self.partial_application(e)?
+                    } else {
+                        self.expression(e)?
+                    };
+                    args.push((name, value));
+                }
+                _ => return Err(self.internal(&p)),
+            }
+        }
+        let Some(func) = func else {
+            return Err(self.missing(span, "function name"));
+        };
+        Ok(Expr {
+            kind: ExprKind::PartialApplication { func, args },
+            span,
+        })
     }
 
     // -------------------------------------------------------------- statements
@@ -878,7 +1314,51 @@ impl Builder {
                 }
                 Rule::call_statement => {
                     let (func, args) = self.call_parts(p)?;
+                    let args = self.plain_args(args, span)?;
                     kind = Some(StatementKind::Call { func, args });
+                }
+                Rule::tuple_statement => {
+                    let mut targets = Vec::new();
+                    let mut func = None;
+                    let mut args = Vec::new();
+                    for q in kids(p) {
+                        match q.as_rule() {
+                            Rule::output_list => {
+                                for item in self.output_items(q)? {
+                                    targets.push(match item {
+                                        None => None,
+                                        Some(Expr {
+                                            kind: ExprKind::Ref(r),
+                                            ..
+                                        }) => Some(r),
+                                        Some(e) => {
+                                            return Err(Diagnostic::error(
+                                                "the outputs of a call are assigned to names only",
+                                                e.span,
+                                                "not a name",
+                                            )
+                                            .with_help("write `(a, b) := f(x);`"))
+                                        }
+                                    });
+                                }
+                            }
+                            Rule::name => func = Some(self.name(q)?),
+                            Rule::function_call_args => args = self.call_args(q)?,
+                            _ => return Err(self.internal(&q)),
+                        }
+                    }
+                    let Some(func) = func else {
+                        return Err(self.missing(span, "called function"));
+                    };
+                    kind = Some(StatementKind::AssignTuple {
+                        targets,
+                        func,
+                        args,
+                    });
+                }
+                Rule::when_statement => {
+                    let branches = self.when_parts(p, span, Rule::st_branch, Self::st_block)?;
+                    kind = Some(StatementKind::When { branches });
                 }
                 Rule::if_statement => {
                     let (branches, else_) =
@@ -1053,11 +1533,11 @@ impl Builder {
             let op_pair = items.next();
             // Modelica does not chain relations or powers.
             if let Some(prev) = previous {
-                let chained = (prev.is_relation() && op.is_relation())
-                    || (prev == BinOp::Pow && op == BinOp::Pow);
+                let chained =
+                    (prev.is_relation() && op.is_relation()) || (prev.is_power() && op.is_power());
                 if chained {
                     let at = op_pair.as_ref().map_or(span, |q| self.span(q));
-                    let example = if op == BinOp::Pow {
+                    let example = if op.is_power() {
                         "write `(a ^ b) ^ c` or `a ^ (b ^ c)`"
                     } else {
                         "write `a < b and b < c`"
@@ -1109,37 +1589,95 @@ impl Builder {
                     Some(q) => {
                         // The call's span runs from the name to the `)`.
                         let span = span.to(self.span(&q));
-                        let args = self.call_args(q)?;
-                        let kind = ExprKind::Call {
-                            func: self.function_name(cref)?,
-                            args,
-                        };
-                        return Ok(Expr { kind, span });
+                        let args = self.call_or_reduce_args(q)?;
+                        let func = self.function_name(cref)?;
+                        return self.call_expr(func, args, span);
                     }
                 }
             }
-            Rule::initial_call => {
+            Rule::initial_call | Rule::pure_call => {
                 let (func, args) = self.call_parts(p)?;
-                ExprKind::Call { func, args }
+                return self.call_expr(func, args, span);
             }
-            Rule::paren_expression => {
-                let Some(inner) = kids(p).next() else {
-                    return Err(self.missing(span, "parenthesised expression"));
-                };
-                // Parentheses only group: the tree keeps the inner expression,
-                // with the span of the whole parenthesised text.
-                let mut e = self.expression(inner)?;
-                e.span = span;
-                return Ok(e);
+            Rule::output_list => {
+                let mut items = self.output_items(p)?;
+                if items.len() == 1 {
+                    let Some(mut e) = items.pop().flatten() else {
+                        return Err(Diagnostic::error(
+                            "empty parentheses",
+                            span,
+                            "expected an expression inside",
+                        ));
+                    };
+                    // Parentheses only group: the tree keeps the inner
+                    // expression, with the span of the whole parenthesised text.
+                    e.span = span;
+                    return Ok(e);
+                }
+                ExprKind::Tuple(items)
             }
             Rule::array_constructor => {
                 let mut items = Vec::new();
+                let mut indices = None;
                 for q in kids(p) {
-                    items.push(self.expression(q)?);
+                    match q.as_rule() {
+                        Rule::expression => items.push(self.expression(q)?),
+                        Rule::for_kw => {}
+                        Rule::for_indices => indices = Some(self.for_indices(q)?),
+                        _ => return Err(self.internal(&q)),
+                    }
                 }
-                ExprKind::Array(items)
+                match (indices, items.pop()) {
+                    (Some(indices), Some(body)) => ExprKind::Comprehension {
+                        body: Box::new(body),
+                        indices,
+                    },
+                    (_, last) => {
+                        items.extend(last);
+                        ExprKind::Array(items)
+                    }
+                }
             }
+            Rule::matrix_constructor => {
+                let mut rows = Vec::new();
+                for q in kids(p) {
+                    let mut row = Vec::new();
+                    for r in kids(q) {
+                        row.push(self.expression(r)?);
+                    }
+                    rows.push(row);
+                }
+                ExprKind::Matrix(rows)
+            }
+            Rule::end_subscript => ExprKind::End,
             _ => return Err(self.internal(&p)),
+        };
+        Ok(Expr { kind, span })
+    }
+
+    /// The items of `(a, , b)`: `None` where skipped.
+    fn output_items(&mut self, pair: Pair<'_>) -> R<Vec<Option<Expr>>> {
+        let mut items = Vec::new();
+        for q in kids(pair) {
+            let e = match kids(q).next() {
+                Some(x) => Some(self.expression(x)?),
+                None => None,
+            };
+            items.push(e);
+        }
+        Ok(items)
+    }
+
+    /// A call, or a reduction `sum(e for i in r)` (its arguments as
+    /// [`Builder::call_args`] gives them).
+    fn call_expr(&mut self, func: Name, args: CallArgs, span: Span) -> R<Expr> {
+        let kind = match args {
+            CallArgs::Args(args) => ExprKind::Call { func, args },
+            CallArgs::Reduce(body, indices) => ExprKind::Reduce {
+                func,
+                body: Box::new(body),
+                indices,
+            },
         };
         Ok(Expr { kind, span })
     }

@@ -298,18 +298,18 @@ fn expected_word(rule: Rule) -> Option<(u8, &'static str)> {
         IDENT | name | type_name | component_reference | argument => (1, "a name"),
         NUMBER => (3, "a number"),
         STRING | description => (5, "a description string"),
-        expression | simple_expression | op_expression | initial_call | paren_expression
-        | array_constructor | if_expression | true_kw | false_kw | prefix_op => {
-            (1, "an expression")
-        }
+        expression | simple_expression | op_expression | initial_call | pure_call | output_list
+        | output_item | array_constructor | matrix_constructor | matrix_row | end_subscript
+        | if_expression | true_kw | false_kw | prefix_op => (1, "an expression"),
+        partial_application => (4, "`function`"),
         infix_op => (6, "an operator"),
-        element | component_clause | import_clause | extends_clause | class_element => {
+        element | declaration | component_clause | import_clause | extends_clause => {
             (2, "a declaration")
         }
         equation | simple_equation | call_equation | connect_clause | if_equation
-        | for_equation => (2, "an equation"),
-        statement | assign_statement | call_statement | if_statement | for_statement
-        | while_statement => (2, "a statement"),
+        | for_equation | when_equation => (2, "an equation"),
+        statement | assign_statement | call_statement | tuple_statement | if_statement
+        | for_statement | while_statement | when_statement => (2, "a statement"),
         stored_definition | class_definition | top_class | class_kind | model_kw | block_kw
         | connector_kw | function_kw | type_kw | package_kw | record_kw | class_kw => {
             (2, "a class (`model`, `connector`, `function`, …)")
@@ -331,7 +331,15 @@ fn expected_word(rule: Rule) -> Option<(u8, &'static str)> {
         algorithm_kw => (3, "`algorithm`"),
         public_kw | protected_kw => (8, "`public` or `protected`"),
         initial_kw => (8, "`initial`"),
-        final_kw | partial_kw | encapsulated_kw | each_kw => (8, "a prefix"),
+        when_kw => (2, "`when`"),
+        elsewhen_kw => (3, "`elsewhen`"),
+        constraining_clause | constrainedby_kw => (8, "`constrainedby`"),
+        external_clause | external_kw => (8, "`external`"),
+        enumeration_spec | enumeration_kw => (4, "`enumeration`"),
+        final_kw | partial_kw | encapsulated_kw | each_kw | redeclare_kw | replaceable_kw
+        | inner_kw | outer_kw | expandable_kw | operator_kw | pure_kw | impure_kw => {
+            (8, "a prefix")
+        }
         _ => return None,
     })
 }
@@ -544,7 +552,9 @@ fn is_section_word(w: &str) -> bool {
             | "then"
             | "else"
             | "elseif"
+            | "elsewhen"
             | "loop"
+            | "external"
     )
 }
 
