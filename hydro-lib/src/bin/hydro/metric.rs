@@ -110,7 +110,7 @@ fn lower(e: &Expr, names: &[String]) -> Result<E, String> {
             }
         }
         ExprKind::Binary { op, lhs, rhs } => E::Bin(
-            *op,
+            op.scalar(),
             Box::new(lower(lhs, names)?),
             Box::new(lower(rhs, names)?),
         ),
@@ -175,9 +175,7 @@ fn lower(e: &Expr, names: &[String]) -> Result<E, String> {
                 }
             }
         }
-        ExprKind::String(_) | ExprKind::Array(_) | ExprKind::Range { .. } => {
-            return Err("only numeric expressions are supported".into())
-        }
+        _ => return Err("only numeric expressions are supported".into()),
     })
 }
 
@@ -190,7 +188,7 @@ fn eval(e: &E, t: f64, row: &[f64]) -> f64 {
         E::Neg(a) => -eval(a, t, row),
         E::Bin(op, l, r) => {
             let (x, y) = (eval(l, t, row), eval(r, t, row));
-            match op {
+            match op.scalar() {
                 BinOp::Add => x + y,
                 BinOp::Sub => x - y,
                 BinOp::Mul => x * y,
@@ -204,6 +202,8 @@ fn eval(e: &E, t: f64, row: &[f64]) -> f64 {
                 BinOp::Ne => b(x != y),
                 BinOp::And => b(x != 0.0 && y != 0.0),
                 BinOp::Or => b(x != 0.0 || y != 0.0),
+                // (`scalar()` left no element-wise operator)
+                _ => f64::NAN,
             }
         }
         E::F1(f, a) => f(eval(a, t, row)),
