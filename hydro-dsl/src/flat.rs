@@ -25,6 +25,9 @@ pub enum BaseType {
     Integer,
     Boolean,
     String,
+    /// An enumeration, by its index in [`FlatModel::enums`]; its values are
+    /// the literals' positions 1, 2, …
+    Enumeration(usize),
 }
 
 impl BaseType {
@@ -34,8 +37,18 @@ impl BaseType {
             BaseType::Integer => "Integer",
             BaseType::Boolean => "Boolean",
             BaseType::String => "String",
+            BaseType::Enumeration(_) => "enumeration",
         }
     }
+}
+
+/// An enumeration type of the model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnumType {
+    /// Its full name (`Hydro.Types.ValveMode`).
+    pub name: String,
+    /// The literals, in order: literal `k` (from 0) has the value `k + 1`.
+    pub literals: Vec<String>,
 }
 
 /// The built-in functions (and operators written as calls).
@@ -208,11 +221,64 @@ pub struct Equation {
     pub origin: Origin,
 }
 
+/// How a value is written into a message: `String(x, significantDigits = 3,
+/// minimumLength = 8, leftJustified = false)`, Modelica's `String`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Format {
+    pub kind: FormatKind,
+    pub min_length: usize,
+    pub left_justified: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum FormatKind {
+    /// A real number with this many significant digits (C's `%.*g`).
+    Real {
+        significant_digits: usize,
+    },
+    Integer,
+    Boolean,
+    /// The literal's name, by the index of the enumeration type.
+    Enum(usize),
+    /// `String(x, format = "…")`: a C format specifier such as `"8.3f"`.
+    Printf(String),
+}
+
+/// A part of a message built at run time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MessagePart {
+    Text(String),
+    Value(Expr, Format),
+}
+
+/// `AssertionLevel.error` stops the run; `AssertionLevel.warning` reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AssertLevel {
+    Error,
+    Warning,
+}
+
+/// What a run-time check comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CheckKind {
+    /// `assert(…)` of an equation section or of a function.
+    Assert,
+    /// The `min` attribute of the variable.
+    Min(VarId),
+    /// The `max` attribute of the variable.
+    Max(VarId),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Assert {
+    /// True where the assertion holds.
     pub condition: Expr,
-    pub message: String,
+    pub message: Vec<MessagePart>,
+    pub level: AssertLevel,
+    pub kind: CheckKind,
     pub origin: Origin,
+    /// `file:line:column` of the assertion.
+    pub location: String,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -233,6 +299,15 @@ pub struct Var {
     pub min: Option<Expr>,
     pub max: Option<Expr>,
     pub nominal: Option<Expr>,
+    pub display_unit: Option<String>,
+    /// `stateSelect`: never 1, avoid 2, default 3, prefer 4, always 5.
+    pub state_select: Option<u8>,
+    /// Declared `protected` (in the class that declares it, or above).
+    pub protected: bool,
+    /// A parameter whose value the structure of the model depends on (an
+    /// array size, the condition of a conditional component or of an
+    /// if-equation): fixed when the model is flattened.
+    pub structural: bool,
     pub description: String,
     pub span: Span,
 }
@@ -253,6 +328,7 @@ pub struct FlatModel {
     pub equations: Vec<Equation>,
     pub initial_equations: Vec<Equation>,
     pub asserts: Vec<Assert>,
+    pub enums: Vec<EnumType>,
     pub experiment: Experiment,
 }
 
@@ -300,7 +376,14 @@ impl FlatModel {
             if v.output {
                 line.push_str("output ");
             }
-            let _ = write!(line, "{} {}", v.ty.name(), v.name);
+            let ty = match v.ty {
+                BaseType::Enumeration(k) => self.enums.get(k).map_or("?", |e| e.name.as_str()),
+                t => t.name(),
+            };
+            if v.protected {
+                line.insert_str(2, "protected ");
+            }
+            let _ = write!(line, "{ty} {}", v.name);
             let mut attrs = Vec::new();
             if let Some(u) = &v.unit {
                 attrs.push(format!("unit = \"{u}\""));
@@ -310,6 +393,14 @@ impl FlatModel {
             }
             if let Some(f) = v.fixed {
                 attrs.push(format!("fixed = {f}"));
+            }
+            if let Some(d) = &v.display_unit {
+                attrs.push(format!("displayUnit = \"{d}\""));
+            }
+            if let Some(s) = v.state_select {
+                let names = ["never", "avoid", "default", "prefer", "always"];
+                let name = names.get(usize::from(s).wrapping_sub(1)).unwrap_or(&"?");
+                attrs.push(format!("stateSelect = StateSelect.{name}"));
             }
             if let Some(e) = &v.min {
                 attrs.push(format!("min = {}", self.expr_text(e)));
@@ -325,6 +416,9 @@ impl FlatModel {
             }
             if let Some(b) = &v.binding {
                 let _ = write!(line, " = {}", self.expr_text(b));
+            }
+            if v.structural {
+                line.push_str(" /* structural */");
             }
             if !v.description.is_empty() {
                 let _ = write!(line, " \"{}\"", v.description);
@@ -365,15 +459,53 @@ impl FlatModel {
         section("equation", &self.equations, &mut s);
         section("initial equation", &self.initial_equations, &mut s);
         for a in &self.asserts {
+            if a.kind != CheckKind::Assert {
+                continue;
+            }
+            let level = match a.level {
+                AssertLevel::Error => "",
+                AssertLevel::Warning => ", AssertionLevel.warning",
+            };
             let _ = writeln!(
                 s,
-                "  assert({}, \"{}\");",
+                "  assert({}, {}{level});",
                 self.expr_text(&a.condition),
-                a.message
+                self.message_text(&a.message)
             );
         }
         let _ = writeln!(s, "end {};", self.name);
         s
+    }
+
+    /// A message as a string expression: `"x = " + String(x)`.
+    pub fn message_text(&self, parts: &[MessagePart]) -> String {
+        if parts.is_empty() {
+            return "\"\"".to_string();
+        }
+        let texts: Vec<String> = parts
+            .iter()
+            .map(|p| match p {
+                MessagePart::Text(t) => format!("\"{}\"", escape(t)),
+                MessagePart::Value(e, f) => {
+                    let mut args = vec![self.expr_text(e)];
+                    match &f.kind {
+                        FormatKind::Real { significant_digits } if *significant_digits != 6 => {
+                            args.push(format!("significantDigits = {significant_digits}"))
+                        }
+                        FormatKind::Printf(p) => args.push(format!("format = \"{}\"", escape(p))),
+                        _ => {}
+                    }
+                    if f.min_length > 0 {
+                        args.push(format!("minimumLength = {}", f.min_length));
+                    }
+                    if !f.left_justified {
+                        args.push("leftJustified = false".to_string());
+                    }
+                    format!("String({})", args.join(", "))
+                }
+            })
+            .collect();
+        texts.join(" + ")
     }
 
     pub fn expr_text(&self, e: &Expr) -> String {
@@ -444,6 +576,20 @@ impl FlatModel {
         }
         Ok(())
     }
+}
+
+/// A string's text with `"` and `\` escaped, as in a `.hyd` string.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// A number as a modeller writes it: `870`, `0.05`, `2.8e-5`, `1.2e9`.
