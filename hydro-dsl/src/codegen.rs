@@ -14,8 +14,8 @@ use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::ast::{BinOp, UnOp};
-use crate::flat::{Builtin, Expr};
-use crate::ir::{Op, Reg, Tape};
+use crate::flat::{AssertLevel, BaseType, Builtin, CheckKind, Expr, FormatKind};
+use crate::ir::{MessageOp, Op, Reg, Tape};
 
 fn lit(v: f64) -> TokenStream {
     if v.is_nan() {
@@ -503,7 +503,9 @@ pub fn rust_ident(name: &str) -> String {
 /// call.
 pub fn rust_source(code: &TokenStream) -> String {
     use proc_macro2::{Delimiter, Spacing, TokenTree};
-    fn walk(ts: &TokenStream, out: &mut String) {
+    // (`in_list`: inside brackets, where a long table of constants breaks
+    // its line after each element)
+    fn walk(ts: &TokenStream, out: &mut String, in_list: bool) {
         for tt in ts.clone() {
             match tt {
                 TokenTree::Group(g) => {
@@ -514,12 +516,12 @@ pub fn rust_source(code: &TokenStream) -> String {
                         Delimiter::None => ("", " "),
                     };
                     out.push_str(open);
-                    walk(&g.stream(), out);
+                    walk(&g.stream(), out, g.delimiter() == Delimiter::Bracket);
                     out.push_str(close);
                 }
                 TokenTree::Punct(p) => {
                     out.push(p.as_char());
-                    if p.as_char() == ';' {
+                    if p.as_char() == ';' || (in_list && p.as_char() == ',') {
                         out.push('\n');
                     } else if p.spacing() == Spacing::Alone {
                         out.push(' ');
@@ -537,7 +539,7 @@ pub fn rust_source(code: &TokenStream) -> String {
         }
     }
     let mut out = String::new();
-    walk(code, &mut out);
+    walk(code, &mut out, false);
     out
 }
 
@@ -725,6 +727,161 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             quote!(values[#k] = #v;)
         },
     );
+    // The run-time checks: their conditions, the values their messages
+    // show, and the messages built from them.
+    let n_checks = tape.checks.len();
+    let (check_fns, check_impls) = if n_checks == 0 {
+        (TokenStream::new(), TokenStream::new())
+    } else {
+        let conds: Vec<Reg> = tape.checks.iter().map(|c| c.cond).collect();
+        let prog = tape.program_for(&conds);
+        let cond_body = emit(
+            &prog,
+            &conds,
+            entry("check_conds", &[("conds", n_checks)]),
+            &|k, v| {
+                let k = usize_lit(k);
+                quote!(conds[#k] = #v;)
+            },
+        );
+        let mut values: Vec<Reg> = Vec::new();
+        let mut arms = Vec::new();
+        for (i, c) in tape.checks.iter().enumerate() {
+            let mut parts = Vec::new();
+            for p in &c.message {
+                match p {
+                    MessageOp::Text(t) => parts.push(quote!(s.push_str(#t);)),
+                    MessageOp::Value(r, f) => {
+                        let k = usize_lit(values.len());
+                        values.push(*r);
+                        let format = match &f.kind {
+                            FormatKind::Real { significant_digits } => {
+                                let d = usize_lit(*significant_digits);
+                                quote!(::hydro::model::Format::Real { significant_digits: #d })
+                            }
+                            FormatKind::Integer => quote!(::hydro::model::Format::Integer),
+                            FormatKind::Boolean => quote!(::hydro::model::Format::Boolean),
+                            FormatKind::Enum(e) => {
+                                let lits: Vec<&str> = tape
+                                    .enums
+                                    .get(*e)
+                                    .map(|x| x.literals.iter().map(String::as_str).collect())
+                                    .unwrap_or_default();
+                                quote!(::hydro::model::Format::Enum(&[#(#lits),*]))
+                            }
+                            FormatKind::Printf(spec) => {
+                                quote!(::hydro::model::Format::Printf(#spec))
+                            }
+                        };
+                        let ml = usize_lit(f.min_length);
+                        let left = f.left_justified;
+                        parts.push(quote!(s.push_str(&::hydro::model::format_value(vals[#k], #format, #ml, #left));));
+                    }
+                }
+            }
+            let i = usize_lit(i);
+            arms.push(quote!(#i => { #(#parts)* }));
+        }
+        let nv = values.len();
+        let nv_lit = usize_lit(nv.max(1));
+        let prog = tape.program_for(&values);
+        let value_body = emit(
+            &prog,
+            &values,
+            entry("check_values", &[("vals", nv)]),
+            &|k, v| {
+                let k = usize_lit(k);
+                quote!(vals[#k] = #v;)
+            },
+        );
+        let infos: Vec<TokenStream> = tape
+            .checks
+            .iter()
+            .map(|c| {
+                let level = match c.level {
+                    AssertLevel::Error => quote!(::hydro::model::CheckLevel::Error),
+                    AssertLevel::Warning => quote!(::hydro::model::CheckLevel::Warning),
+                };
+                let kind = match c.kind {
+                    CheckKind::Assert => quote!(::hydro::model::CheckKind::Assertion),
+                    CheckKind::Min(_) => quote!(::hydro::model::CheckKind::Min),
+                    CheckKind::Max(_) => quote!(::hydro::model::CheckKind::Max),
+                };
+                let loc = &c.location;
+                let po = c.parameters_only;
+                let var = c.variable.as_deref().unwrap_or("");
+                quote!(::hydro::model::CheckInfo { level: #level, kind: #kind, location: #loc, parameters_only: #po, variable: #var })
+            })
+            .collect();
+        let nc = usize_lit(n_checks);
+        let fns = quote! {
+            fn n_checks(&self) -> usize { #nc }
+            fn check_info(&self, i: usize) -> ::hydro::model::CheckInfo<'_> {
+                const CHECKS: &[::hydro::model::CheckInfo<'static>] = &[#(#infos),*];
+                CHECKS.get(i).copied().unwrap_or_default()
+            }
+            fn checks(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], holds: &mut [bool]) {
+                let mut conds = [0.0f64; #nc];
+                self.check_conds(t, x, z, modes, &mut conds);
+                for (h, c) in holds.iter_mut().zip(conds) {
+                    *h = c != 0.0;
+                }
+            }
+            fn check_message(&self, i: usize, t: f64, x: &[f64], z: &[f64], modes: &[bool]) -> String {
+                let mut vals = [0.0f64; #nv_lit];
+                self.check_values(t, x, z, modes, &mut vals);
+                let mut s = String::new();
+                match i {
+                    #(#arms)*
+                    _ => {}
+                }
+                s
+            }
+        };
+        let impls = quote! {
+            /// The conditions of the checks (nonzero where they hold).
+            #[inline(never)]
+            fn check_conds(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], conds: &mut [f64]) {
+                #cond_body
+            }
+            /// The values the messages of the checks show.
+            #[inline(never)]
+            fn check_values(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], vals: &mut [f64]) {
+                #value_body
+            }
+        };
+        (fns, impls)
+    };
+    let vtype = |t: &BaseType| match t {
+        BaseType::Real | BaseType::String => quote!(::hydro::model::ValueType::Real),
+        BaseType::Integer => quote!(::hydro::model::ValueType::Integer),
+        BaseType::Boolean => quote!(::hydro::model::ValueType::Boolean),
+        BaseType::Enumeration(k) => {
+            let k = usize_lit(*k);
+            quote!(::hydro::model::ValueType::Enumeration(#k))
+        }
+    };
+    let structural: Vec<bool> = tape.params.iter().map(|p| p.structural).collect();
+    let param_types: Vec<TokenStream> = tape.params.iter().map(|p| vtype(&p.ty)).collect();
+    let output_types: Vec<TokenStream> = tape.output_types.iter().map(vtype).collect();
+    let enum_names: Vec<&str> = tape.enums.iter().map(|e| e.name.as_str()).collect();
+    let enum_literals: Vec<TokenStream> = tape
+        .enums
+        .iter()
+        .map(|e| {
+            let lits: Vec<&str> = e.literals.iter().map(String::as_str).collect();
+            quote!(&[#(#lits),*])
+        })
+        .collect();
+    let nominals: Vec<TokenStream> = tape
+        .nominal
+        .iter()
+        .map(|e| match e {
+            Some(e) => param_expr(e, &quote!(self.p)),
+            None => quote!(f64::NAN),
+        })
+        .collect();
+    let nn_lit = usize_lit(tape.nominal.len());
     let pattern: Vec<TokenStream> = tape
         .jac
         .iter()
@@ -803,6 +960,14 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
         "PATTERN",
         "default",
         "jacobian_values",
+        "check_conds",
+        "check_values",
+        "STRUCTURAL",
+        "PARAMETER_TYPES",
+        "OUTPUT_TYPES",
+        "ENUM_NAMES",
+        "ENUM_LITERALS",
+        "EXPERIMENT",
     ]
     .iter()
     .map(|s| s.to_string())
@@ -840,6 +1005,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             p: [f64; #np],
             pinned: [Option<f64>; #np],
             th: [f64; #nzc],
+            nom: [f64; #nn_lit],
         }
 
         #[allow(non_upper_case_globals, unused_parens, unused_variables, unused_mut, unused_assignments, dead_code, clippy::all)]
@@ -851,6 +1017,11 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             const INCLUSIVE: &'static [bool] = &[#(#inclusive),*];
             const TIME_RELATION: &'static [bool] = &[#(#time_rel),*];
             const PATTERN: &'static [(usize, usize)] = &[#(#pattern),*];
+            const STRUCTURAL: &'static [bool] = &[#(#structural),*];
+            const PARAMETER_TYPES: &'static [::hydro::model::ValueType] = &[#(#param_types),*];
+            const OUTPUT_TYPES: &'static [::hydro::model::ValueType] = &[#(#output_types),*];
+            const ENUM_NAMES: &'static [&'static str] = &[#(#enum_names),*];
+            const ENUM_LITERALS: &'static [&'static [&'static str]] = &[#(#enum_literals),*];
 
                         /// The model's `experiment` annotation.
             pub const EXPERIMENT: ::hydro::dsl::flat::Experiment = ::hydro::dsl::flat::Experiment {
@@ -862,20 +1033,13 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
 
 
             /// Set a parameter by its full name; derived parameters follow. A
-            /// `final` parameter is refused.
+            /// `final` or structural parameter is refused, and so is a value
+            /// its type does not have.
             pub fn set(&mut self, name: &str, value: f64) -> Result<(), ::hydro::model::ParameterError> {
-                let Some(i) = Self::PARAMETER_NAMES.iter().position(|n| *n == name) else {
-                    return Err(::hydro::model::ParameterError::Unknown(name.to_string()));
-                };
-                if Self::FINAL[i] {
-                    return Err(::hydro::model::ParameterError::Final(name.to_string()));
-                }
-                if !value.is_finite() {
-                    return Err(::hydro::model::ParameterError::NotFinite { name: name.to_string(), value });
-                }
-                ::hydro::Model::set_parameter(self, i, value);
-                Ok(())
+                ::hydro::model::set_parameter_by_name(self, name, value)
             }
+
+            #check_impls
 
             /// The Jacobian's non-zeros, in the order of `PATTERN`.
             #[inline(never)]
@@ -893,12 +1057,13 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 let p = &self.p;
                 let _ = p;
                 self.th = [#(#thresholds),*];
+                self.nom = [#(#nominals),*];
             }
         }
 
         impl ::core::default::Default for #ty {
             fn default() -> Self {
-                let mut m = #ty { p: [0.0; #np], pinned: [None; #np], th: [0.0; #nzc] };
+                let mut m = #ty { p: [0.0; #np], pinned: [None; #np], th: [0.0; #nzc], nom: [f64::NAN; #nn_lit] };
                 m.recompute();
                 m
             }
@@ -918,6 +1083,13 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             fn parameter_name(&self, i: usize) -> &str { Self::PARAMETER_NAMES[i] }
                         fn parameter(&self, i: usize) -> f64 { self.p.get(i).copied().unwrap_or(f64::NAN) }
             fn parameter_is_final(&self, i: usize) -> bool { Self::FINAL.get(i).copied().unwrap_or(true) }
+            fn parameter_is_structural(&self, i: usize) -> bool { Self::STRUCTURAL.get(i).copied().unwrap_or(false) }
+            fn parameter_type(&self, i: usize) -> ::hydro::model::ValueType { Self::PARAMETER_TYPES.get(i).copied().unwrap_or_default() }
+            fn output_type(&self, i: usize) -> ::hydro::model::ValueType { Self::OUTPUT_TYPES.get(i).copied().unwrap_or_default() }
+            fn enumeration_name(&self, e: usize) -> &str { Self::ENUM_NAMES.get(e).copied().unwrap_or("") }
+            fn enumeration_literal(&self, e: usize, k: usize) -> Option<&str> { Self::ENUM_LITERALS.get(e)?.get(k).copied() }
+            fn nominal(&self, i: usize) -> f64 { self.nom.get(i).copied().unwrap_or(f64::NAN) }
+            #check_fns
             fn set_parameter(&mut self, i: usize, value: f64) {
                 if i < #np {
                     self.pinned[i] = Some(value);

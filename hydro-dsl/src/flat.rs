@@ -415,7 +415,19 @@ impl FlatModel {
                 let _ = write!(line, "({})", attrs.join(", "));
             }
             if let Some(b) = &v.binding {
-                let _ = write!(line, " = {}", self.expr_text(b));
+                let text = match (v.ty, b) {
+                    // an enumeration's value by its literal
+                    (BaseType::Enumeration(k), Expr::Num(x)) => self
+                        .enums
+                        .get(k)
+                        .and_then(|e| {
+                            let i = (*x as usize).checked_sub(1)?;
+                            Some(format!("{}.{}", e.name, e.literals.get(i)?))
+                        })
+                        .unwrap_or_else(|| self.expr_text(b)),
+                    _ => self.expr_text(b),
+                };
+                let _ = write!(line, " = {text}");
             }
             if v.structural {
                 line.push_str(" /* structural */");

@@ -16,7 +16,10 @@ use std::collections::HashMap;
 use crate::analysis::{augment, Sorted, Step, Unknown};
 use crate::ast::{BinOp, UnOp};
 use crate::diagnostic::Diagnostic;
-use crate::flat::{Builtin, Expr, FlatModel, VarId, Variability};
+use crate::flat::{
+    AssertLevel, BaseType, Builtin, CheckKind, EnumType, Expr, FlatModel, Format, MessagePart,
+    VarId, Variability,
+};
 
 pub type Reg = u32;
 
@@ -120,7 +123,38 @@ pub struct Parameter {
     /// parameter variables, renumbered to parameter indices).
     pub binding: Expr,
     pub final_: bool,
+    /// The structure of the model depends on it (see
+    /// [`crate::flat::Var::structural`]): it cannot be set without
+    /// flattening again.
+    pub structural: bool,
     pub unit: Option<String>,
+    /// Its type: `Real`, `Integer`, `Boolean`, or an enumeration.
+    pub ty: BaseType,
+}
+
+/// A part of the message of a check.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MessageOp {
+    Text(String),
+    Value(Reg, Format),
+}
+
+/// A run-time check: an assertion, or the `min`/`max` range of a variable
+/// or parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    /// The register of the condition: nonzero where the check holds.
+    pub cond: Reg,
+    pub level: AssertLevel,
+    pub kind: CheckKind,
+    pub message: Vec<MessageOp>,
+    /// `file:line:column` of the check.
+    pub location: String,
+    /// The condition reads parameters and constants only: it is checked
+    /// before the run.
+    pub parameters_only: bool,
+    /// The variable of a range check.
+    pub variable: Option<String>,
 }
 
 /// The compiled model: one tape and the programs over it.
@@ -141,6 +175,17 @@ pub struct Tape {
     pub start_x: Vec<Expr>,
     pub start_z: Vec<Expr>,
     pub relations: Vec<Relation>,
+    /// The run-time checks, and the program that computes their
+    /// conditions and message values.
+    pub checks: Vec<Check>,
+    pub prog_checks: Vec<u32>,
+    /// The nominal values of `[x; z]` over parameters, where declared.
+    pub nominal: Vec<Option<Expr>>,
+    /// The enumeration types the model uses.
+    pub enums: Vec<EnumType>,
+    /// The types of the outputs (Integer, Boolean and enumeration
+    /// variables are written as integers).
+    pub output_types: Vec<BaseType>,
     /// Registers of `f` (length n_states) and of the residuals `g` (n_alg).
     pub f: Vec<Reg>,
     pub g: Vec<Reg>,
@@ -784,8 +829,8 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         .iter()
         .map(|&v| m.vars[v].name.clone())
         .collect();
-    let ops = l.ops;
-    let relations = l.relations;
+    let ops = std::mem::take(&mut l.ops);
+    let relations = std::mem::take(&mut l.relations);
     let roots = |regs: &mut dyn Iterator<Item = Reg>| program(&ops, regs);
     let prog_eval = roots(&mut f.iter().chain(g.iter()).copied());
     let prog_jac = roots(&mut jac.iter().map(|x| x.2));
@@ -793,7 +838,42 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     let prog_out = roots(&mut outputs.iter().map(|o| o.1));
     let prog_init = roots(&mut init_res.iter().copied());
     let prog_init_jac = roots(&mut init_jac.iter().map(|x| x.2));
+    // The checks, after the Jacobian: their instructions need no gradient.
+    let mut l = Lower { ops, ..l };
+    let checks = lower_checks(&mut l, m)?;
+    let ops = l.ops;
+    let prog_checks = program(
+        &ops,
+        &mut checks.iter().flat_map(|c| {
+            std::iter::once(c.cond).chain(c.message.iter().filter_map(|p| match p {
+                MessageOp::Value(r, _) => Some(*r),
+                MessageOp::Text(_) => None,
+            }))
+        }),
+    );
+    let nominal = sorted
+        .states
+        .iter()
+        .map(|&v| Unknown::Var(v))
+        .chain(sorted.algebraic.iter().copied())
+        .map(|u| match u {
+            Unknown::Var(v) => m.vars[v]
+                .nominal
+                .as_ref()
+                .map(|e| renumber(m, e, &l.param_index)),
+            Unknown::Der(_) => None,
+        })
+        .collect();
+    let output_types = outputs
+        .iter()
+        .map(|(name, _)| m.var_index(name).map_or(BaseType::Real, |v| m.vars[v].ty))
+        .collect();
     Ok(Tape {
+        checks,
+        prog_checks,
+        nominal,
+        enums: m.enums.clone(),
+        output_types,
         name: m.name.clone(),
         experiment: m.experiment,
         n_states: nx,
@@ -819,6 +899,65 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         prog_init_jac,
         ops,
     })
+}
+
+/// The run-time checks of the model: its assertions and the `min`/`max`
+/// ranges of its variables and parameters, their conditions evaluated as
+/// they stand (no events).
+fn lower_checks(l: &mut Lower<'_>, m: &FlatModel) -> Result<Vec<Check>, Vec<Diagnostic>> {
+    let mut out = Vec::new();
+    let mut diags = Vec::new();
+    for a in &m.asserts {
+        let mut parameters_only = true;
+        a.condition.visit(&mut |s| match s {
+            Expr::Var(v) if m.is_unknown(*v) => parameters_only = false,
+            Expr::Der(_) | Expr::Time => parameters_only = false,
+            _ => {}
+        });
+        let cond = match l.lower(&a.condition, true) {
+            Ok(r) => r,
+            Err(d) => {
+                diags.push(d);
+                continue;
+            }
+        };
+        let mut message = Vec::new();
+        for p in &a.message {
+            match p {
+                MessagePart::Text(t) => message.push(MessageOp::Text(t.clone())),
+                MessagePart::Value(e, f) => match l.lower(e, true) {
+                    Ok(r) => message.push(MessageOp::Value(r, f.clone())),
+                    Err(d) => diags.push(d),
+                },
+            }
+        }
+        let variable = match a.kind {
+            CheckKind::Min(v) | CheckKind::Max(v) => Some(m.vars[v].name.clone()),
+            CheckKind::Assert => None,
+        };
+        out.push(Check {
+            cond,
+            level: a.level,
+            kind: a.kind,
+            message,
+            location: a.location.clone(),
+            parameters_only,
+            variable,
+        });
+    }
+    if diags.is_empty() {
+        Ok(out)
+    } else {
+        Err(diags)
+    }
+}
+
+impl Tape {
+    /// The instructions needed to compute the registers `roots`, in tape
+    /// order (a program of one's own over the tape).
+    pub fn program_for(&self, roots: &[Reg]) -> Vec<u32> {
+        program(&self.ops, &mut roots.iter().copied())
+    }
 }
 
 /// The instructions needed for `roots`, in tape order.
@@ -1028,6 +1167,8 @@ fn order_parameters(
         .map(|&v| {
             let var = &m.vars[v];
             Parameter {
+                structural: var.structural,
+                ty: var.ty,
                 name: var.name.clone(),
                 binding: var
                     .binding

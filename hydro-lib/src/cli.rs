@@ -74,6 +74,10 @@ pub fn settable_parameter<M: Model + ?Sized>(
         Some(i) if model.parameter_is_final(i) => Err(format!(
             "{ctx}: the parameter `{name}` is final and cannot be set"
         )),
+        Some(i) if model.parameter_is_structural(i) => Err(format!(
+            "{ctx}: the parameter `{name}` is structural (the model's structure depends on it): \
+             it cannot be varied here; set it with `--set`, which translates the model again"
+        )),
         Some(i) => Ok(i),
         None => {
             let mut near: Vec<(usize, String)> = (0..model.n_parameters())
@@ -101,25 +105,91 @@ pub fn settable_parameter<M: Model + ?Sized>(
     }
 }
 
-/// Apply every `--set`; returns the overrides applied.
+/// One `--set NAME=VALUE`: the parameter's full name and its value, read
+/// for its type (a number, `true`/`false`, an enumeration literal).
+fn parse_set<M: Model + ?Sized>(
+    model: &M,
+    model_name: &str,
+    s: &str,
+    allow_structural: bool,
+) -> Result<(usize, String, f64), String> {
+    let Some((name, value)) = s.split_once('=') else {
+        return Err(format!(
+            "`--set {s}`: expected NAME=VALUE, for example --set F_A=60e3"
+        ));
+    };
+    let (name, value) = (name.trim(), value.trim());
+    let ctx = format!("`--set {s}`");
+    let i = match model.parameter_index(name) {
+        Some(i) if allow_structural && model.parameter_is_structural(i) => {
+            if model.parameter_is_final(i) {
+                return Err(format!(
+                    "{ctx}: the parameter `{name}` is final and cannot be set"
+                ));
+            }
+            i
+        }
+        _ => settable_parameter(model, model_name, name, &ctx)?,
+    };
+    let Some(v) = crate::model::parse_parameter_value(model, i, value) else {
+        let what = match model.parameter_type(i) {
+            crate::model::ValueType::Boolean => "`true` or `false`".to_string(),
+            crate::model::ValueType::Enumeration(e) => {
+                let lits: Vec<&str> = (0..)
+                    .map_while(|k| model.enumeration_literal(e, k))
+                    .collect();
+                format!("one of {}", lits.join(", "))
+            }
+            _ => "a number".to_string(),
+        };
+        return Err(format!("{ctx}: `{value}` is not {what}"));
+    };
+    if let Err(e) = crate::model::check_parameter_value(model, i, v) {
+        return Err(format!("{ctx}: {e}"));
+    }
+    Ok((i, name.to_string(), v))
+}
+
+/// The `--set`s of structural parameters (their full names and values):
+/// the model must be translated again with them
+/// (`hydro_dsl::flatten::Options::overrides`).
+pub fn structural_sets<M: Model + ?Sized>(
+    model: &M,
+    model_name: &str,
+    sets: &[String],
+) -> Result<Vec<(String, f64)>, String> {
+    let mut out = Vec::new();
+    for s in sets {
+        let (i, name, v) = parse_set(model, model_name, s, true)?;
+        if model.parameter_is_structural(i) {
+            out.push((name, v));
+        }
+    }
+    Ok(out)
+}
+
+/// Apply every `--set` of a parameter that is not structural; returns the
+/// overrides applied. A structural one is an error, unless `structural`
+/// gives it (it was applied by translating the model again).
 pub fn apply_sets<M: Model + ?Sized>(
     model: &mut M,
     model_name: &str,
     sets: &[String],
+    structural: &[(String, f64)],
 ) -> Result<Vec<(usize, f64)>, String> {
     let mut applied = Vec::new();
     for s in sets {
-        let Some((name, value)) = s.split_once('=') else {
+        let (i, name, v) = parse_set(model, model_name, s, true)?;
+        if model.parameter_is_structural(i) {
+            if structural.iter().any(|(n, _)| *n == name) {
+                continue;
+            }
+            // (a compiled model cannot be translated again)
             return Err(format!(
-                "`--set {s}`: expected NAME=VALUE, for example --set F_A=60e3"
+                "`--set {s}`: {}",
+                crate::model::ParameterError::Structural(name)
             ));
-        };
-        let (name, value) = (name.trim(), value.trim());
-        let ctx = format!("`--set {s}`");
-        let Ok(v) = value.parse::<f64>() else {
-            return Err(format!("{ctx}: `{value}` is not a number"));
-        };
-        let i = settable_parameter(model, model_name, name, &ctx)?;
+        }
         model.set_parameter(i, v);
         applied.push((i, v));
     }
@@ -157,6 +227,7 @@ pub fn simulation_options(
             "the relative tolerance must be positive, got {rtol}"
         ));
     }
+    // without --atol, the default applies where the model gives no nominal
     let atol = a.atol.unwrap_or(rtol * 1e-2);
     if atol.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(format!(
@@ -172,6 +243,7 @@ pub fn simulation_options(
             SolverOptions {
                 rtol: Tolerance::Scalar(rtol),
                 atol: Tolerance::Scalar(atol),
+                atol_from_nominal: a.atol.is_none(),
                 max_order: a.max_order.map_or(default.max_order, usize::from),
                 method: match a.method {
                     Some(MethodArg::Ndf) => crate::Method::Ndf,
@@ -241,6 +313,17 @@ impl<M: crate::Model> crate::solver::Observer for Recorder<'_, M> {
             t,
             relations: flipped.to_vec(),
             time_event,
+        });
+    }
+    fn warning(&mut self, t: f64, message: &str, location: &str) {
+        if let Some(p) = &self.progress {
+            p.clear();
+        }
+        eprint_lossy!("warning: at t = {t}: {message} ({location})\n");
+        self.traj.warnings.push(crate::simulate::Warning {
+            t,
+            message: message.to_string(),
+            location: location.to_string(),
         });
     }
 }

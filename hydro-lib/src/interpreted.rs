@@ -11,7 +11,9 @@ use hydro_dsl::ir::Tape;
 use hydro_dsl::library::Library;
 use hydro_dsl::{analysis, flatten, ir};
 
-use crate::model::Model;
+use crate::model::{CheckInfo, CheckKind, CheckLevel, Format, Model, ValueType};
+use hydro_dsl::flat::{self, BaseType};
+use hydro_dsl::ir::MessageOp;
 
 /// A model compiled to a tape and interpreted.
 #[derive(Debug)]
@@ -23,6 +25,8 @@ pub struct InterpretedModel {
     /// Time-event thresholds, per relation (NaN for a state relation).
     thresholds: Vec<f64>,
     pattern: Vec<(usize, usize)>,
+    /// Nominal values of `[x; z]` (NaN where none is declared).
+    nominal: Vec<f64>,
     regs: RefCell<Vec<f64>>,
 }
 
@@ -40,7 +44,17 @@ impl InterpretedModel {
         lib: &Library,
         model: &str,
     ) -> Result<(InterpretedModel, FlatModel), Vec<Diagnostic>> {
-        let flat = flatten::flatten(lib, model)?;
+        InterpretedModel::compile_with(lib, model, &flatten::Options::default())
+    }
+
+    /// [`InterpretedModel::compile`] with flattening options (the values of
+    /// structural parameters, say).
+    pub fn compile_with(
+        lib: &Library,
+        model: &str,
+        options: &flatten::Options,
+    ) -> Result<(InterpretedModel, FlatModel), Vec<Diagnostic>> {
+        let flat = flatten::flatten_with(lib, model, options)?;
         let sorted = analysis::analyse(&flat)?;
         let tape = ir::lower(&flat, &sorted)?;
         Ok((InterpretedModel::new(tape), flat))
@@ -62,6 +76,16 @@ impl InterpretedModel {
         model: &str,
         dirs: &[PathBuf],
     ) -> Result<(InterpretedModel, FlatModel, Library), Box<CompileError>> {
+        InterpretedModel::from_file_with(file, model, dirs, &flatten::Options::default())
+    }
+
+    /// [`InterpretedModel::from_file_on`] with flattening options.
+    pub fn from_file_with(
+        file: &Path,
+        model: &str,
+        dirs: &[PathBuf],
+        options: &flatten::Options,
+    ) -> Result<(InterpretedModel, FlatModel, Library), Box<CompileError>> {
         let lib = library_on(file, dirs);
         if !lib.diagnostics.is_empty() {
             let diagnostics = lib.diagnostics.clone();
@@ -70,7 +94,7 @@ impl InterpretedModel {
                 library: lib,
             }));
         }
-        match InterpretedModel::compile(&lib, model) {
+        match InterpretedModel::compile_with(&lib, model, options) {
             Ok((m, f)) => Ok((m, f, lib)),
             Err(diagnostics) => Err(Box::new(CompileError {
                 diagnostics,
@@ -86,6 +110,7 @@ impl InterpretedModel {
             p: Vec::new(),
             overrides: Vec::new(),
             thresholds: Vec::new(),
+            nominal: Vec::new(),
             pattern,
             regs,
             tape,
@@ -107,6 +132,15 @@ impl InterpretedModel {
             .map(|r| match &r.time_event {
                 Some((c, _)) => Tape::eval_start(c, &self.p),
                 None => f64::NAN,
+            })
+            .collect();
+        self.nominal = self
+            .tape
+            .nominal
+            .iter()
+            .map(|e| {
+                e.as_ref()
+                    .map_or(f64::NAN, |e| Tape::eval_start(e, &self.p))
             })
             .collect();
     }
@@ -132,6 +166,15 @@ impl InterpretedModel {
     /// The unit of parameter `i`, if declared.
     pub fn parameter_unit(&self, i: usize) -> Option<&str> {
         self.tape.params.get(i).and_then(|p| p.unit.as_deref())
+    }
+}
+
+fn value_type(t: BaseType) -> ValueType {
+    match t {
+        BaseType::Real | BaseType::String => ValueType::Real,
+        BaseType::Integer => ValueType::Integer,
+        BaseType::Boolean => ValueType::Boolean,
+        BaseType::Enumeration(k) => ValueType::Enumeration(k),
     }
 }
 
@@ -190,6 +233,101 @@ impl Model for InterpretedModel {
     }
     fn parameter_is_final(&self, i: usize) -> bool {
         self.tape.params.get(i).is_some_and(|p| p.final_)
+    }
+    fn parameter_is_structural(&self, i: usize) -> bool {
+        self.tape.params.get(i).is_some_and(|p| p.structural)
+    }
+    fn parameter_type(&self, i: usize) -> ValueType {
+        self.tape
+            .params
+            .get(i)
+            .map_or(ValueType::Real, |p| value_type(p.ty))
+    }
+    fn output_type(&self, i: usize) -> ValueType {
+        self.tape
+            .output_types
+            .get(i)
+            .map_or(ValueType::Real, |t| value_type(*t))
+    }
+    fn enumeration_name(&self, e: usize) -> &str {
+        self.tape.enums.get(e).map_or("", |x| x.name.as_str())
+    }
+    fn enumeration_literal(&self, e: usize, k: usize) -> Option<&str> {
+        self.tape.enums.get(e)?.literals.get(k).map(String::as_str)
+    }
+    fn nominal(&self, i: usize) -> f64 {
+        self.nominal.get(i).copied().unwrap_or(f64::NAN)
+    }
+    fn n_checks(&self) -> usize {
+        self.tape.checks.len()
+    }
+    fn check_info(&self, i: usize) -> CheckInfo<'_> {
+        let Some(c) = self.tape.checks.get(i) else {
+            return CheckInfo::default();
+        };
+        CheckInfo {
+            level: match c.level {
+                flat::AssertLevel::Error => CheckLevel::Error,
+                flat::AssertLevel::Warning => CheckLevel::Warning,
+            },
+            kind: match c.kind {
+                flat::CheckKind::Assert => CheckKind::Assertion,
+                flat::CheckKind::Min(_) => CheckKind::Min,
+                flat::CheckKind::Max(_) => CheckKind::Max,
+            },
+            location: &c.location,
+            parameters_only: c.parameters_only,
+            variable: c.variable.as_deref().unwrap_or(""),
+        }
+    }
+    fn checks(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], holds: &mut [bool]) {
+        let mut regs = self.regs.borrow_mut();
+        self.tape
+            .run(&self.tape.prog_checks, t, x, z, &self.p, modes, &mut regs);
+        for (h, c) in holds.iter_mut().zip(&self.tape.checks) {
+            *h = regs[c.cond as usize] != 0.0;
+        }
+    }
+    fn check_message(&self, i: usize, t: f64, x: &[f64], z: &[f64], modes: &[bool]) -> String {
+        let Some(c) = self.tape.checks.get(i) else {
+            return String::new();
+        };
+        let mut regs = self.regs.borrow_mut();
+        self.tape
+            .run(&self.tape.prog_checks, t, x, z, &self.p, modes, &mut regs);
+        let mut out = String::new();
+        for part in &c.message {
+            match part {
+                MessageOp::Text(s) => out.push_str(s),
+                MessageOp::Value(r, f) => {
+                    let lits: Vec<&str> = match &f.kind {
+                        flat::FormatKind::Enum(k) => self
+                            .tape
+                            .enums
+                            .get(*k)
+                            .map(|e| e.literals.iter().map(String::as_str).collect())
+                            .unwrap_or_default(),
+                        _ => Vec::new(),
+                    };
+                    let format = match &f.kind {
+                        flat::FormatKind::Real { significant_digits } => Format::Real {
+                            significant_digits: *significant_digits,
+                        },
+                        flat::FormatKind::Integer => Format::Integer,
+                        flat::FormatKind::Boolean => Format::Boolean,
+                        flat::FormatKind::Enum(_) => Format::Enum(&lits),
+                        flat::FormatKind::Printf(p) => Format::Printf(p),
+                    };
+                    out.push_str(&crate::model::format_value(
+                        regs[*r as usize],
+                        format,
+                        f.min_length,
+                        f.left_justified,
+                    ));
+                }
+            }
+        }
+        out
     }
     fn set_parameter(&mut self, i: usize, value: f64) {
         if i < self.tape.params.len() {

@@ -124,6 +124,16 @@
 //! # Ok::<(), hydro::SolverError>(())
 //! ```
 //!
+//! # Checks
+//!
+//! Assertions (`assert(condition, message, level)`) and the `min`/`max`
+//! ranges of variables and parameters are *checks*: [`Model::checks`]
+//! evaluates their conditions (true where they hold), as they stand, with no
+//! events. The solver evaluates the checks whose condition reads parameters
+//! only before the run, and all of them after the initialization, after
+//! each accepted step and after each event. An error-level check that fails
+//! stops the run; a warning-level one is reported once.
+//!
 //! # Parameters
 //!
 //! The model owns its parameter values. [`Model::set_parameter`] changes one
@@ -131,6 +141,219 @@
 //! (`m_A = F_A / g`) recomputes them there (or on every evaluation), so that
 //! every quantity derived from an overridden parameter changes with it. Start
 //! values may depend on parameters and are computed from the current values.
+
+/// How a failed check is treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CheckLevel {
+    /// The run stops (`AssertionLevel.error`, a parameter out of range).
+    #[default]
+    Error,
+    /// Reported once, and the run goes on (`AssertionLevel.warning`, a
+    /// variable out of its range).
+    Warning,
+}
+
+/// What a check is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CheckKind {
+    /// `assert(…)`
+    #[default]
+    Assertion,
+    /// the `min` attribute of a variable or parameter
+    Min,
+    /// the `max` attribute of a variable or parameter
+    Max,
+}
+
+/// The static facts of a check.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CheckInfo<'a> {
+    pub level: CheckLevel,
+    pub kind: CheckKind,
+    /// `file:line:column` of the assertion or the declaration.
+    pub location: &'a str,
+    /// The condition reads parameters and constants only.
+    pub parameters_only: bool,
+    /// The variable of a range check (empty for an assertion).
+    pub variable: &'a str,
+}
+
+/// The type of a parameter or an output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ValueType {
+    #[default]
+    Real,
+    Integer,
+    Boolean,
+    /// An enumeration, by its index among the model's enumerations
+    /// ([`Model::enumeration_name`]); its values are 1, 2, … .
+    Enumeration(usize),
+}
+
+/// How a value is written into a message: Modelica's `String(x,
+/// significantDigits, minimumLength, leftJustified)` or `String(x, format)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format<'a> {
+    Real {
+        significant_digits: usize,
+    },
+    Integer,
+    Boolean,
+    /// The literal names, in order (value 1 is the first).
+    Enum(&'a [&'a str]),
+    /// A C format specifier without the `%` (`"8.3f"`, `"e"`, `"d"`).
+    Printf(&'a str),
+}
+
+/// `x` as Modelica's `String` writes it, padded to `min_length`
+/// (on the right when `left_justified`).
+pub fn format_value(x: f64, format: Format<'_>, min_length: usize, left_justified: bool) -> String {
+    let s = match format {
+        Format::Real { significant_digits } => format_g(x, significant_digits.max(1), false),
+        Format::Integer => format!("{}", x.round() as i64),
+        Format::Boolean => (if x != 0.0 { "true" } else { "false" }).to_string(),
+        Format::Enum(lits) => {
+            let k = x.round() as i64;
+            usize::try_from(k - 1)
+                .ok()
+                .and_then(|i| lits.get(i))
+                .map_or_else(|| format!("{k}"), |l| l.to_string())
+        }
+        Format::Printf(spec) => printf(x, spec),
+    };
+    let n = s.chars().count();
+    if n >= min_length {
+        return s;
+    }
+    let pad = " ".repeat(min_length - n);
+    if left_justified {
+        s + &pad
+    } else {
+        pad + &s
+    }
+}
+
+/// C's `%.{p}g` (or `%#.{p}g` with `keep_zeros`).
+fn format_g(x: f64, p: usize, keep_zeros: bool) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() {
+            "nan".into()
+        } else if x > 0.0 {
+            "inf".into()
+        } else {
+            "-inf".into()
+        };
+    }
+    if x == 0.0 {
+        return if keep_zeros {
+            format!("{:.*}", p.saturating_sub(1), 0.0)
+        } else {
+            "0".into()
+        };
+    }
+    // the exponent after rounding to p significant digits
+    let e = format!("{:.*e}", p - 1, x);
+    let exp: i32 = e
+        .rsplit('e')
+        .next()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let strip = |s: String| -> String {
+        if keep_zeros || !s.contains('.') {
+            return s;
+        }
+        let t = s.trim_end_matches('0');
+        t.trim_end_matches('.').to_string()
+    };
+    if exp < -4 || exp >= p as i32 {
+        let (mant, _) = e.split_once('e').unwrap_or((&e, ""));
+        let mant = strip(mant.to_string());
+        let sign = if exp < 0 { '-' } else { '+' };
+        format!("{mant}e{sign}{:02}", exp.abs())
+    } else {
+        let decimals = (p as i32 - 1 - exp).max(0) as usize;
+        strip(format!("{x:.decimals$}"))
+    }
+}
+
+/// A value by a C format specifier: `[flags][width][.precision]conversion`
+/// with the flags `-`, `+`, ` `, `0`, `#` and the conversions `f F e E g G
+/// d i`. Anything else writes the value as `%g` does.
+fn printf(x: f64, spec: &str) -> String {
+    let spec = spec.trim_start_matches('%');
+    let mut chars = spec.chars().peekable();
+    let (mut left, mut plus, mut space, mut zero, mut alt) = (false, false, false, false, false);
+    while let Some(&c) = chars.peek() {
+        match c {
+            '-' => left = true,
+            '+' => plus = true,
+            ' ' => space = true,
+            '0' => zero = true,
+            '#' => alt = true,
+            _ => break,
+        }
+        chars.next();
+    }
+    let mut width = String::new();
+    while let Some(&c) = chars.peek().filter(|c| c.is_ascii_digit()) {
+        width.push(c);
+        chars.next();
+    }
+    let mut precision: Option<usize> = None;
+    if chars.peek() == Some(&'.') {
+        chars.next();
+        let mut p = String::new();
+        while let Some(&c) = chars.peek().filter(|c| c.is_ascii_digit()) {
+            p.push(c);
+            chars.next();
+        }
+        precision = Some(p.parse().unwrap_or(0));
+    }
+    let conv = chars.next().unwrap_or('g');
+    let body = match conv {
+        'f' | 'F' => format!("{:.*}", precision.unwrap_or(6), x),
+        'e' | 'E' => {
+            let p = precision.unwrap_or(6);
+            let s = format!("{x:.p$e}");
+            let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
+            let e: i32 = e.parse().unwrap_or(0);
+            let sign = if e < 0 { '-' } else { '+' };
+            let t = format!("{m}e{sign}{:02}", e.abs());
+            if conv == 'E' {
+                t.to_uppercase()
+            } else {
+                t
+            }
+        }
+        'd' | 'i' => format!("{}", x.round() as i64),
+        'G' => format_g(x, precision.unwrap_or(6).max(1), alt).to_uppercase(),
+        _ => format_g(x, precision.unwrap_or(6).max(1), alt),
+    };
+    let body = if x >= 0.0 && plus {
+        format!("+{body}")
+    } else if x >= 0.0 && space {
+        format!(" {body}")
+    } else {
+        body
+    };
+    let width: usize = width.parse().unwrap_or(0);
+    let n = body.chars().count();
+    if n >= width {
+        return body;
+    }
+    let pad = width - n;
+    if left {
+        body + &" ".repeat(pad)
+    } else if zero {
+        let (sign, digits) = match body.strip_prefix(['-', '+', ' ']) {
+            Some(rest) => (&body[..1], rest),
+            None => ("", body.as_str()),
+        };
+        format!("{sign}{}{digits}", "0".repeat(pad))
+    } else {
+        " ".repeat(pad) + &body
+    }
+}
 
 /// A semi-explicit index-1 DAE (or an ODE), as the solver sees it.
 ///
@@ -199,6 +422,34 @@ pub trait Model {
     /// Whether parameter `i` is `final` (derived, not to be set by a user).
     fn parameter_is_final(&self, _i: usize) -> bool {
         false
+    }
+
+    /// Whether the structure of the model depends on parameter `i` (an
+    /// array size, the condition of a conditional component): it was fixed
+    /// when the model was translated, and only translating it again can
+    /// change it.
+    fn parameter_is_structural(&self, _i: usize) -> bool {
+        false
+    }
+
+    /// The type of parameter `i`.
+    fn parameter_type(&self, _i: usize) -> ValueType {
+        ValueType::Real
+    }
+
+    /// The type of output `i`.
+    fn output_type(&self, _i: usize) -> ValueType {
+        ValueType::Real
+    }
+
+    /// The full name of enumeration `e` (see [`ValueType::Enumeration`]).
+    fn enumeration_name(&self, _e: usize) -> &str {
+        ""
+    }
+
+    /// The name of literal `k` (from 0) of enumeration `e`, if it has one.
+    fn enumeration_literal(&self, _e: usize, _k: usize) -> Option<&str> {
+        None
     }
 
     /// Index of the parameter called `name`, if any. Not a hot call.
@@ -321,6 +572,36 @@ pub trait Model {
     /// value just after `t`. Other modes must be left untouched.
     fn time_event_modes(&self, _t: f64, _modes: &mut [bool]) {}
 
+    // ----- checks and scaling ---------------------------------------------
+
+    /// The nominal value of unknown `i` of `[x; z]`, NaN where none is
+    /// declared: the default absolute tolerance of the unknown is `rtol`
+    /// times its magnitude.
+    fn nominal(&self, _i: usize) -> f64 {
+        f64::NAN
+    }
+
+    /// Number of run-time checks (see the [module documentation](self)).
+    fn n_checks(&self) -> usize {
+        0
+    }
+
+    /// The static facts of check `i`.
+    fn check_info(&self, _i: usize) -> CheckInfo<'_> {
+        CheckInfo::default()
+    }
+
+    /// Evaluate the conditions of all checks at `(t, x, z)` into `holds`
+    /// (length [`Model::n_checks`]): true where the check holds. Not
+    /// allocating, as the hot calls.
+    fn checks(&self, _t: f64, _x: &[f64], _z: &[f64], _modes: &[bool], _holds: &mut [bool]) {}
+
+    /// The message of check `i` at `(t, x, z)`, with the values it shows.
+    /// Not a hot call (it allocates).
+    fn check_message(&self, _i: usize, _t: f64, _x: &[f64], _z: &[f64], _modes: &[bool]) -> String {
+        String::new()
+    }
+
     // ----- outputs (hot) -------------------------------------------------
 
     /// Every named variable of the model (states, algebraic unknowns, and
@@ -347,6 +628,25 @@ pub enum ParameterError {
     /// model's definition, not a setting.
     #[error("parameter `{0}` is final and cannot be set")]
     Final(String),
+    /// The structure of the model depends on the parameter: a compiled
+    /// model cannot change it.
+    #[error(
+        "parameter `{0}` is structural (the model's structure depends on it): \
+         it was fixed when the model was compiled; change it in the model (or \
+         with `hydro simulate --set`, which translates the model again)"
+    )]
+    Structural(String),
+    /// The value is not one the parameter's type has (a fraction for an
+    /// Integer, 2 for a Boolean, 0 for an enumeration).
+    #[error("parameter `{name}` is {ty}: {value} is not one of its values")]
+    Type {
+        /// the parameter
+        name: String,
+        /// its type, in words
+        ty: String,
+        /// the rejected value
+        value: f64,
+    },
 }
 
 /// Set the parameter called `name` to `value` (not a `final` one, nor a
@@ -362,14 +662,84 @@ pub fn set_parameter_by_name<M: Model + ?Sized>(
     if model.parameter_is_final(i) {
         return Err(ParameterError::Final(name.to_string()));
     }
+    if model.parameter_is_structural(i) {
+        return Err(ParameterError::Structural(name.to_string()));
+    }
     if !value.is_finite() {
         return Err(ParameterError::NotFinite {
             name: name.to_string(),
             value,
         });
     }
+    check_parameter_value(model, i, value)?;
     model.set_parameter(i, value);
     Ok(())
+}
+
+/// Whether `value` is one of the values of parameter `i`'s type.
+pub fn check_parameter_value<M: Model + ?Sized>(
+    model: &M,
+    i: usize,
+    value: f64,
+) -> Result<(), ParameterError> {
+    let (ok, ty) = match model.parameter_type(i) {
+        ValueType::Real => (true, String::new()),
+        ValueType::Integer => (value.fract() == 0.0, "an Integer".to_string()),
+        ValueType::Boolean => (value == 0.0 || value == 1.0, "a Boolean".to_string()),
+        ValueType::Enumeration(e) => {
+            let n = (0..)
+                .take_while(|&k| model.enumeration_literal(e, k).is_some())
+                .count();
+            (
+                value.fract() == 0.0 && value >= 1.0 && value <= n as f64,
+                format!("of the enumeration `{}`", model.enumeration_name(e)),
+            )
+        }
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(ParameterError::Type {
+            name: model.parameter_name(i).to_string(),
+            ty,
+            value,
+        })
+    }
+}
+
+/// The value of a setting written for parameter `i` on a command line: a
+/// number, `true`/`false` for a Boolean, or an enumeration literal
+/// (`hold`, `Mode.hold`, or its full name).
+pub fn parse_parameter_value<M: Model + ?Sized>(model: &M, i: usize, text: &str) -> Option<f64> {
+    let text = text.trim();
+    match model.parameter_type(i) {
+        ValueType::Boolean => match text {
+            "true" => return Some(1.0),
+            "false" => return Some(0.0),
+            _ => {}
+        },
+        ValueType::Enumeration(e) => {
+            let lit = text.rsplit('.').next().unwrap_or(text);
+            let prefix_ok = match text.rsplit_once('.') {
+                None => true,
+                Some((p, _)) => {
+                    let full = model.enumeration_name(e);
+                    full == p || full.ends_with(&format!(".{p}"))
+                }
+            };
+            if prefix_ok {
+                let mut k = 0;
+                while let Some(l) = model.enumeration_literal(e, k) {
+                    if l == lit {
+                        return Some((k + 1) as f64);
+                    }
+                    k += 1;
+                }
+            }
+        }
+        _ => {}
+    }
+    text.parse::<f64>().ok()
 }
 
 /// [`Model::initial_modes`] from the zero-crossing functions: relation `i`

@@ -91,6 +91,17 @@ pub struct EventRecord {
     pub time_event: bool,
 }
 
+/// A warning of a run: a warning-level check failed (once per check).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Warning {
+    /// the instant
+    pub t: f64,
+    /// the check's message
+    pub message: String,
+    /// `file:line:column` of the check
+    pub location: String,
+}
+
 /// The recorded results of a simulation.
 #[derive(Debug, Clone, Default)]
 pub struct Trajectory {
@@ -102,6 +113,8 @@ pub struct Trajectory {
     pub values: Vec<f64>,
     /// the events
     pub events: Vec<EventRecord>,
+    /// the warnings
+    pub warnings: Vec<Warning>,
     /// solver counters
     pub stats: Stats,
     /// time reached (`t_end`, or where the run failed)
@@ -186,6 +199,14 @@ impl<M: Model> Observer for Recorder<'_, M> {
             t,
             relations: flipped.to_vec(),
             time_event,
+        });
+    }
+
+    fn warning(&mut self, t: f64, message: &str, location: &str) {
+        self.traj.warnings.push(Warning {
+            t,
+            message: message.to_string(),
+            location: location.to_string(),
         });
     }
 }

@@ -35,7 +35,7 @@ fn native_csv_is_the_interpreted_csv() {
     let (mut m, flat) = InterpretedModel::compile(&lib, "Fig16")
         .map_err(|d| d.len())
         .expect("compiles");
-    hydro::cli::apply_sets(&mut m, "Fig16", &["F_A=60e3".to_string()]).expect("settable");
+    hydro::cli::apply_sets(&mut m, "Fig16", &["F_A=60e3".to_string()], &[]).expect("settable");
     let run = RunArgs {
         t_start: None,
         t_end: Some(0.4),

@@ -81,7 +81,7 @@ pub fn check(m: &FlatModel, span: Span, open_inputs_ok: bool) -> Result<(), Vec<
             var.input
                 && var.name.matches('.').count() <= 1
                 && !m.equations.iter().any(|e| {
-                    e.origin.kind == OriginKind::Connection
+                    matches!(e.origin.kind, OriginKind::Connection | OriginKind::Binding)
                         && (e.lhs == Expr::Var(v) || e.rhs == Expr::Var(v))
                 })
         })

@@ -167,7 +167,7 @@ impl<'a> Flattener<'a> {
     }
 
     /// Whether `e` reads only constants and parameters.
-    fn is_parameter_expr(&self, e: &Expr) -> bool {
+    pub fn is_parameter_expr(&self, e: &Expr) -> bool {
         let mut ok = true;
         e.visit(&mut |s| match s {
             Expr::Var(var)

@@ -601,7 +601,17 @@ impl<'a> Flattener<'a> {
                     if v::truth(&ex.guard(path)) == Some(false) {
                         break;
                     }
-                    match v::truth(&cond) {
+                    // a condition of parameters is decided now (they become
+                    // structural), as a loop range is
+                    let known = match v::truth(&cond) {
+                        Some(t) => Some(t),
+                        None if self.is_parameter_expr(&cond) => Some(
+                            self.eval_expr(&cond, condition.span, "the condition of a while loop")?
+                                != 0.0,
+                        ),
+                        None => None,
+                    };
+                    match known {
                         Some(false) => break,
                         Some(true) => {}
                         None => {

@@ -627,11 +627,22 @@ impl<'a> Flattener<'a> {
                 (&rc.type_name, r.scope.frame, own, rc)
             }
             None => {
-                let own = decl
+                let mut own = decl
                     .modification
                     .as_ref()
                     .map(|x| Mod::from_modification(x, scope))
                     .unwrap_or_default();
+                // the constraining clause's modification applies to the
+                // default too, as OpenModelica merges it
+                if let Some(cm) = clause
+                    .prefixes
+                    .constraint
+                    .as_ref()
+                    .and_then(|c| c.modification.as_ref())
+                {
+                    let cmod = Mod::from_class_mod(cm, scope);
+                    own = merge(own, cmod, Some(name), &mut self.diags);
+                }
                 (&clause.type_name, scope.frame, own, clause)
             }
         };

@@ -136,6 +136,20 @@ pub fn binary(op: BinOp, a: Expr, b: Expr) -> Expr {
             return f;
         }
     }
+    let zero = |e: &Expr| constant(e) == Some(0.0);
+    let one = |e: &Expr| constant(e) == Some(1.0);
+    match op {
+        // the identities of symbolic simplification (as Modelica tools
+        // apply them: `0*x` is 0 even where `x` would be infinite)
+        BinOp::Add if zero(&a) => return b,
+        BinOp::Add | BinOp::Sub if zero(&b) => return a,
+        BinOp::Sub if zero(&a) => return neg(b),
+        BinOp::Mul if zero(&a) || zero(&b) => return num(0.0),
+        BinOp::Mul if one(&a) => return b,
+        BinOp::Mul | BinOp::Div if one(&b) => return a,
+        BinOp::Div if zero(&a) => return num(0.0),
+        _ => {}
+    }
     match op {
         BinOp::And => match (truth(&a), truth(&b)) {
             (Some(false), _) | (_, Some(false)) => return tf(false),
@@ -186,6 +200,8 @@ pub fn select(c: Expr, a: Expr, b: Expr) -> Expr {
         Some(true) => a,
         Some(false) => b,
         None if a == b => a,
+        None if a == Expr::Bool(true) && b == Expr::Bool(false) => c,
+        None if a == Expr::Bool(false) && b == Expr::Bool(true) => not(c),
         None => match b {
             // if c then a else (if d then e else f) = if c then a elseif d …
             Expr::If(mut branches, other) => {

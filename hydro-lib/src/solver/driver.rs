@@ -11,8 +11,8 @@ use super::linear::DenseLu;
 use super::newton::{damped_newton, DampedOutcome};
 use super::radau::Radau5;
 use super::stepper::Stepper;
-use super::{Method, SolverError, SolverOptions, Stats};
-use crate::model::{unknown_name, Model};
+use super::{Method, SolverError, SolverOptions, Stats, Tolerance};
+use crate::model::{unknown_name, CheckLevel, Model};
 
 /// Receives the solution at output times and the events.
 pub trait Observer {
@@ -21,6 +21,185 @@ pub trait Observer {
     /// An event at `t`: the relations in `flipped` changed mode; `time_event`
     /// tells whether it was a time event.
     fn event(&mut self, _t: f64, _flipped: &[usize], _time_event: bool) {}
+    /// A warning-level check failed at `t` (reported once per check):
+    /// its message and `file:line:column`.
+    fn warning(&mut self, _t: f64, _message: &str, _location: &str) {}
+}
+
+/// The checks of a model (assertions, ranges) as the run evaluates them.
+struct Checks {
+    holds: Vec<bool>,
+    warned: Vec<bool>,
+}
+
+impl Checks {
+    fn new<M: Model>(model: &M) -> Self {
+        let n = model.n_checks();
+        Self {
+            holds: vec![true; n],
+            warned: vec![false; n],
+        }
+    }
+
+    /// Evaluate the checks at `(t, y)` (only those of parameters when
+    /// `parameters_only`): the first failed error-level check is the
+    /// error; a failed warning-level one is reported once.
+    #[allow(clippy::too_many_arguments)]
+    fn run<M: Model, O: Observer>(
+        &mut self,
+        model: &M,
+        t: f64,
+        h: f64,
+        y: &[f64],
+        modes: &[bool],
+        parameters_only: bool,
+        observer: &mut O,
+    ) -> Result<(), SolverError> {
+        if self.holds.is_empty() {
+            return Ok(());
+        }
+        let (x, z) = y.split_at(model.n_states());
+        model.checks(t, x, z, modes, &mut self.holds);
+        for i in 0..self.holds.len() {
+            if self.holds[i] {
+                continue;
+            }
+            let info = model.check_info(i);
+            if parameters_only && !info.parameters_only {
+                continue;
+            }
+            match info.level {
+                CheckLevel::Error => {
+                    return Err(SolverError::Assertion {
+                        t,
+                        h,
+                        message: model.check_message(i, t, x, z, modes),
+                        location: info.location.to_string(),
+                        variable: info.variable.to_string(),
+                    })
+                }
+                CheckLevel::Warning => {
+                    if !self.warned[i] {
+                        self.warned[i] = true;
+                        let message = model.check_message(i, t, x, z, modes);
+                        observer.warning(t, &message, info.location);
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A check that failed during a step, located on the interpolant: the
+/// first instant it fails (within the round-off of time), and the error of
+/// the earliest error-level one.
+struct StepFailure {
+    t: f64,
+    error: SolverError,
+}
+
+impl Checks {
+    /// The checks after a step from `t_old` to `t_new` (the solution there
+    /// `y_new`): a check that fails at `t_new` is located by bisection on the
+    /// interpolant, at the first instant it fails; warnings are reported
+    /// there, and the earliest failed error-level check is returned.
+    #[allow(clippy::too_many_arguments)]
+    fn step<M: Model, S: Stepper, O: Observer>(
+        &mut self,
+        model: &M,
+        stepper: &S,
+        t_old: f64,
+        t_new: f64,
+        modes: &[bool],
+        observer: &mut O,
+    ) -> Option<StepFailure> {
+        if self.holds.is_empty() {
+            return None;
+        }
+        let n = model.n_states();
+        let h = stepper.h_used();
+        {
+            let (x, z) = stepper.y().split_at(n);
+            model.checks(t_new, x, z, modes, &mut self.holds);
+        }
+        let failed: Vec<usize> = (0..self.holds.len())
+            .filter(|&i| !self.holds[i])
+            .filter(|&i| model.check_info(i).level == CheckLevel::Error || !self.warned[i])
+            .collect();
+        if failed.is_empty() {
+            return None;
+        }
+        let mut y = vec![0.0; stepper.y().len()];
+        let mut holds = vec![true; self.holds.len()];
+        let mut first: Option<StepFailure> = None;
+        for i in failed {
+            // the first instant check i fails: it held at t_old
+            let (mut lo, mut hi) = (t_old, t_new);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if mid <= lo || mid >= hi {
+                    break;
+                }
+                stepper.interpolate(mid, &mut y);
+                let (x, z) = y.split_at(n);
+                model.checks(mid, x, z, modes, &mut holds);
+                if holds[i] {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            stepper.interpolate(hi, &mut y);
+            let (x, z) = y.split_at(n);
+            let info = model.check_info(i);
+            let message = model.check_message(i, hi, x, z, modes);
+            match info.level {
+                CheckLevel::Warning => {
+                    self.warned[i] = true;
+                    observer.warning(hi, &message, info.location);
+                }
+                CheckLevel::Error => {
+                    if first.as_ref().is_none_or(|f| hi < f.t) {
+                        first = Some(StepFailure {
+                            t: hi,
+                            error: SolverError::Assertion {
+                                t: hi,
+                                h,
+                                message,
+                                location: info.location.to_string(),
+                                variable: info.variable.to_string(),
+                            },
+                        });
+                    }
+                }
+            }
+        }
+        first
+    }
+}
+
+/// `opts` with the absolute tolerance of each unknown that has a nominal
+/// value set to `rtol · |nominal|` ([`SolverOptions::atol_from_nominal`]).
+pub fn with_nominal_atol<M: Model>(model: &M, opts: &SolverOptions) -> SolverOptions {
+    let nn = model.n_states() + model.n_algebraic();
+    let mut o = opts.clone();
+    if !opts.atol_from_nominal || (0..nn).all(|i| !model.nominal(i).is_finite()) {
+        return o;
+    }
+    o.atol = Tolerance::Vector(
+        (0..nn)
+            .map(|i| {
+                let nom = model.nominal(i).abs();
+                if nom.is_finite() && nom > 0.0 {
+                    opts.rtol.get(i) * nom
+                } else {
+                    opts.atol.get(i)
+                }
+            })
+            .collect(),
+    );
+    o
 }
 
 /// Summary of a finished (or failed) run.
@@ -224,6 +403,7 @@ pub fn integrate<M: Model, O: Observer>(
     output_times: &[f64],
     observer: &mut O,
 ) -> Result<RunSummary, (SolverError, RunSummary)> {
+    let opts = &with_nominal_atol(model, opts);
     let made = match opts.method {
         Method::Bdf | Method::Ndf => Bdf::new(model, opts)
             .map(|b| integrate_with(b, model, opts, t0, t_end, output_times, observer)),
@@ -249,11 +429,13 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     observer: &mut O,
 ) -> Result<RunSummary, (SolverError, RunSummary)> {
     let start_clock = Instant::now();
+    let opts = &with_nominal_atol(model, opts);
     let n = model.n_states();
     let nz = model.n_algebraic();
     let nn = n + nz;
     let nzc = model.n_zero_crossings();
     let mut summary = RunSummary::empty(model, t0);
+    let mut checks = Checks::new(model);
     macro_rules! bail {
         ($err:expr, $stats:expr, $t:expr, $y:expr, $modes:expr) => {{
             let mut s = $stats.clone();
@@ -285,6 +467,10 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let mut zc = vec![0.0; nzc];
     let mut stats = Stats::default();
     let mut flipped: Vec<usize> = Vec::new();
+    // the checks of parameters, before anything is computed from them
+    if let Err(e) = checks.run(model, t0, 0.0, &y, &modes, true, observer) {
+        return Err((e, summary));
+    }
     {
         let (x, z) = y.split_at(n);
         model.initial_modes(t0, x, z, &mut modes);
@@ -317,6 +503,9 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
             h: 0.0,
             variable: unknown_name(model, k).to_string(),
         };
+        bail!(e, stats, t0, &y, &modes);
+    }
+    if let Err(e) = checks.run(model, t0, 0.0, &y, &modes, false, observer) {
         bail!(e, stats, t0, &y, &modes);
     }
     stepper.modes_mut().copy_from_slice(&modes);
@@ -422,13 +611,31 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
             }
         }
         let state_event = te.is_finite();
-        let t_out_limit = if state_event { te } else { t_new };
+        // --- checks over the step (after an event, at the event): a
+        // failure stops the run at its first instant
+        let failure = if state_event {
+            None
+        } else {
+            let md = stepper.modes().to_vec();
+            checks.step(model, &stepper, t_old, t_new, &md, observer)
+        };
+        let t_out_limit = match &failure {
+            Some(f) => f.t,
+            None if state_event => te,
+            None => t_new,
+        };
         // --- outputs in (t_old, t_out_limit]
         while next_out < output_times.len() && output_times[next_out] <= t_out_limit {
             let tq = output_times[next_out];
             stepper.interpolate(tq, &mut ybuf);
             observer.output(tq, &ybuf, stepper.modes());
             next_out += 1;
+        }
+        if let Some(f) = failure {
+            let s = merged(&stats, stepper.stats());
+            stepper.interpolate(f.t, &mut ybuf);
+            let md = stepper.modes().to_vec();
+            bail!(f.error, s, f.t, &ybuf, &md);
         }
         let time_event = !state_event && t_new == t_te && t_te <= t_end;
         let time_event_at_te = state_event && te == t_te;
@@ -515,6 +722,12 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                 stats.events += 1;
                 stats.mode_flips += flipped.len();
                 observer.event(tev, &flipped, time_event || time_event_at_te);
+                if let Err(e) =
+                    checks.run(model, tev, stepper.h_used(), &y, &modes, false, observer)
+                {
+                    let s = merged(&stats, stepper.stats());
+                    bail!(e, s, tev, &y, &modes);
+                }
                 stepper.modes_mut().copy_from_slice(&modes);
                 let h_prev = stepper.h_used();
                 let mut h = stepper.initial_step(tev, &y, t_end);

@@ -106,6 +106,11 @@ pub struct SolverOptions {
     /// tolerance of the corrector iteration on the rate-scaled WRMS norm of
     /// the Newton correction (in units of the error tolerance)
     pub newton_tol: f64,
+    /// where the model declares a nominal value for an unknown
+    /// ([`crate::Model::nominal`]), its absolute tolerance is `rtol ·
+    /// |nominal|` instead of `atol` (on by default: the nominal is the
+    /// modeller's statement of the unknown's scale)
+    pub atol_from_nominal: bool,
 }
 
 impl Default for SolverOptions {
@@ -124,6 +129,7 @@ impl Default for SolverOptions {
             max_event_iterations: 20,
             max_step_growth: 10.0,
             newton_tol: 0.02,
+            atol_from_nominal: true,
         }
     }
 }
@@ -253,6 +259,20 @@ pub enum SolverError {
         /// the relation still changing
         variable: String,
     },
+    /// An assertion of the model (or the range of a parameter) failed.
+    #[error("assertion failed at t = {t}: {message} ({location})")]
+    Assertion {
+        /// time
+        t: f64,
+        /// step size (0 before the first step)
+        h: f64,
+        /// the assertion's message, with its values
+        message: String,
+        /// `file:line:column` of the assertion
+        location: String,
+        /// the variable of a range check (empty for an assertion)
+        variable: String,
+    },
     /// Invalid options or inputs.
     #[error("invalid input: {0}")]
     Invalid(String),
@@ -269,7 +289,8 @@ impl SolverError {
             | SolverError::NonFinite { t, h, variable }
             | SolverError::MaxSteps { t, h, variable, .. }
             | SolverError::InconsistentInitialization { t, h, variable, .. }
-            | SolverError::EventIteration { t, h, variable, .. } => Some((*t, *h, variable)),
+            | SolverError::EventIteration { t, h, variable, .. }
+            | SolverError::Assertion { t, h, variable, .. } => Some((*t, *h, variable)),
             SolverError::Invalid(_) => None,
         }
     }

@@ -44,7 +44,7 @@ fn say(msg: &str) {
 }
 
 fn run<M: Model>(mut model: M, experiment: Experiment, a: &Args) -> ExitCode {
-    if let Err(msg) = apply_sets(&mut model, &a.model, &a.run.set) {
+    if let Err(msg) = apply_sets(&mut model, &a.model, &a.run.set, &[]) {
         say(&format!("error: {msg}"));
         return ExitCode::from(1);
     }

@@ -32,7 +32,7 @@ mod sweep;
 
 use hydro::cli::{
     apply_sets, model_output_names, select_columns, settable_parameter, simulate_with_progress,
-    simulation_options, write_csv, write_text, RunArgs,
+    simulation_options, structural_sets, write_csv, write_text, RunArgs,
 };
 
 use hydro::dsl::{check, diagnostic, flatten, syntax, SourceMap};
@@ -428,23 +428,59 @@ fn check_model(path: &std::path::Path, name: &str, dirs: &[PathBuf], color: bool
     ExitCode::SUCCESS
 }
 
-fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
+/// Compile `model` of `file`, translating it again with the `--set`s of
+/// its structural parameters, and apply the other `--set`s. Returns the
+/// model, its flat form and the overrides applied; an error is reported.
+#[allow(clippy::type_complexity)]
+fn compile_with_sets(
+    file: &std::path::Path,
+    model_name: &str,
+    dirs: &[PathBuf],
+    sets: &[String],
+    color: bool,
+) -> Result<
+    (
+        hydro::interpreted::InterpretedModel,
+        hydro::dsl::flat::FlatModel,
+        Vec<(usize, f64)>,
+    ),
+    ExitCode,
+> {
     use hydro::interpreted::InterpretedModel;
-    let color = use_color(&a.color);
-    let (mut model, flat, _lib) = match InterpretedModel::from_file_on(&a.file, &a.model, dirs) {
-        Ok(x) => x,
-        Err(e) => {
+    let compile = |options: &flatten::Options| {
+        InterpretedModel::from_file_with(file, model_name, dirs, options).map_err(|e| {
             say_raw!(
                 "{}",
                 diagnostic::render_all(&e.diagnostics, &e.library.sources, color)
             );
-            return ExitCode::from(1);
-        }
+            ExitCode::from(1)
+        })
     };
-    if let Err(msg) = apply_sets(&mut model, &a.model, &a.run.set) {
+    let (mut model, mut flat, _lib) = compile(&flatten::Options::default())?;
+    let structural = structural_sets(&model, model_name, sets).map_err(|msg| {
         say!("error: {msg}");
-        return ExitCode::from(1);
+        ExitCode::from(1)
+    })?;
+    if !structural.is_empty() {
+        let options = flatten::Options {
+            overrides: structural.clone(),
+            ..flatten::Options::default()
+        };
+        (model, flat, _) = compile(&options)?;
     }
+    let applied = apply_sets(&mut model, model_name, sets, &structural).map_err(|msg| {
+        say!("error: {msg}");
+        ExitCode::from(1)
+    })?;
+    Ok((model, flat, applied))
+}
+
+fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
+    let color = use_color(&a.color);
+    let (model, flat, _) = match compile_with_sets(&a.file, &a.model, dirs, &a.run.set, color) {
+        Ok(x) => x,
+        Err(code) => return code,
+    };
     let opts = match simulation_options(&a.run, &flat.experiment) {
         Ok(o) => o,
         Err(msg) => {
@@ -510,11 +546,22 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
             Some(p) => format!("written to {}", p.display()),
             None => "written".to_string(),
         };
-        say!(
-            "error: the simulation failed: {e}\n  the results up to t = {} were {written}",
-            traj.t_reached
-        );
-        return ExitCode::from(2);
+        if traj.is_empty() {
+            say!("error: the simulation failed: {e}\n  no results were computed");
+        } else {
+            say!(
+                "error: the simulation failed: {e}\n  the results up to t = {} were {written}",
+                traj.t_reached
+            );
+        }
+        // a failed assertion is the model's verdict (1); other failures the
+        // solver's (2)
+        let code = if matches!(e, hydro::SolverError::Assertion { .. }) {
+            1
+        } else {
+            2
+        };
+        return ExitCode::from(code);
     }
     ExitCode::SUCCESS
 }
@@ -573,25 +620,14 @@ fn run_plot(file: &std::path::Path, vars: &[String], out: &std::path::Path) -> E
 }
 
 fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
-    use hydro::interpreted::InterpretedModel;
     let color = use_color(&a.color);
     let fail = |msg: String| {
         say!("error: {msg}");
         ExitCode::from(1)
     };
-    let (mut model, flat, _lib) = match InterpretedModel::from_file_on(&a.file, &a.model, dirs) {
+    let (model, flat, base) = match compile_with_sets(&a.file, &a.model, dirs, &a.run.set, color) {
         Ok(x) => x,
-        Err(e) => {
-            say_raw!(
-                "{}",
-                diagnostic::render_all(&e.diagnostics, &e.library.sources, color)
-            );
-            return ExitCode::from(1);
-        }
-    };
-    let base = match apply_sets(&mut model, &a.model, &a.run.set) {
-        Ok(b) => b,
-        Err(msg) => return fail(msg),
+        Err(code) => return code,
     };
     let opts = match simulation_options(&a.run, &flat.experiment) {
         Ok(o) => o,
