@@ -304,6 +304,9 @@ pub struct Var {
     pub state_select: Option<u8>,
     /// Declared `protected` (in the class that declares it, or above).
     pub protected: bool,
+    /// Made by the compiler (the value of a function variable in one
+    /// iteration of an inlined loop): not an output of the model.
+    pub hidden: bool,
     /// A parameter whose value the structure of the model depends on (an
     /// array size, the condition of a conditional component or of an
     /// if-equation): fixed when the model is flattened.

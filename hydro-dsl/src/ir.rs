@@ -715,6 +715,9 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     // Outputs: every unknown variable, in declaration order.
     let mut outputs = Vec::new();
     for v in m.unknowns() {
+        if m.vars[v].hidden {
+            continue;
+        }
         if let Some(&r) = l.reg.get(&Unknown::Var(v)) {
             outputs.push((m.vars[v].name.clone(), r));
         }

@@ -636,3 +636,172 @@ fn user_library_directories_from_the_option_and_from_hydro_path() {
     assert_eq!(o.code, 1);
     assert!(o.stderr.contains("does not exist"), "{}", o.stderr);
 }
+
+const IDIOMS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/idioms");
+
+#[test]
+fn a_failed_assertion_exits_1_with_its_message_time_and_place_and_keeps_the_results() {
+    let d = scratch("assert");
+    let out = d.join("a.csv");
+    let file = format!("{IDIOMS}/assertions.hyd");
+    let o = run(hydro()
+        .args(["simulate", &file, "--model", "RunAssert", "--out"])
+        .arg(&out));
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("assertion failed at t = 0.3499999")
+            && o.stderr.contains("x = 0.7 reached the limit"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("assertions.hyd:32:3"), "{}", o.stderr);
+    let csv = std::fs::read_to_string(&out).expect("written");
+    let last = rows(&csv).last().cloned().unwrap_or_default();
+    assert_eq!(last.first().map(String::as_str), Some("0.34"), "{csv}");
+    // a warning: printed once, the run goes on
+    let o = run(hydro().args(["simulate", &file, "--model", "WarningAssert", "--vars", "x"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(
+        o.stderr.matches("warning: at t = 0.2").count(),
+        1,
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("x passed 0.25"), "{}", o.stderr);
+    // a parameter outside its range: before the run, no results
+    let file = format!("{IDIOMS}/ranges.hyd");
+    let o = run(hydro().args(["simulate", &file, "--model", "Ranges", "--set", "V=-1"]));
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("`V` = -1 is below its minimum 0"),
+        "{}",
+        o.stderr
+    );
+    assert!(
+        o.stderr.contains("no results were computed"),
+        "{}",
+        o.stderr
+    );
+}
+
+#[test]
+fn set_translates_again_for_a_structural_parameter_and_reads_literals() {
+    let file = format!("{IDIOMS}/conditional.hyd");
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Conditional",
+        "--t-end",
+        "0.2",
+        "--dt",
+        "0.2",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        o.stdout.lines().next().unwrap_or("").contains("leak.q"),
+        "{}",
+        o.stdout
+    );
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Conditional",
+        "--t-end",
+        "0.2",
+        "--dt",
+        "0.2",
+        "--set",
+        "useLeak=false",
+        "--vars",
+        "volume.p",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let p: f64 = rows(&o.stdout)[2][1].parse().expect("a number");
+    // q/G*(1 - exp(-G*B/V*t)) at t = 0.2 without the leak
+    let exact = 1e-4 / 1e-11 * (1.0 - (-2.0f64).exp());
+    assert!((p - exact).abs() < 1e-4 * exact, "{p} against {exact}");
+    // an enumeration literal; a value the type does not have
+    let file = format!("{IDIOMS}/enumeration.hyd");
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Modes.Circuit",
+        "--set",
+        "mode=lower",
+        "--vars",
+        "chosen.y",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(
+        rows(&o.stdout).last().map(|r| r[1].clone()),
+        Some("-0.5".to_string())
+    );
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Modes.Circuit",
+        "--set",
+        "mode=sideways",
+    ]));
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.contains("is not one of lift, hold, lower"),
+        "{}",
+        o.stderr
+    );
+    // a structural parameter cannot be swept
+    let file = format!("{IDIOMS}/conditional.hyd");
+    let o = run(hydro().args([
+        "sweep",
+        &file,
+        "--model",
+        "Conditional",
+        "--vary",
+        "useLeak=0:1:2",
+        "--metric",
+        "final(volume.p)",
+    ]));
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.contains("is structural"), "{}", o.stderr);
+}
+
+#[test]
+fn check_reports_unsupported_constructs_per_model_and_accepts_required_parameters() {
+    let d = scratch("unsupported");
+    let file = d.join("two.hyd");
+    std::fs::write(
+        &file,
+        "model Fine\n  parameter Real k \"no default: given where it is used\";\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -k * x;\nend Fine;\n\nmodel Hybrid\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -x;\n  when x < 0.5 then\n    reinit(x, 1);\n  end when;\nend Hybrid;\n\nmodel Uses\n  Fine f(k = 2);\nend Uses;\n",
+    )
+    .expect("written");
+    let o = run(hydro().args(["check"]).arg(&file));
+    assert_eq!(o.code, 1, "{}", o.stderr);
+    // the one model that uses `when` is reported, as not supported, not as
+    // a syntax error; the component without a default for k is fine
+    assert!(
+        o.stderr.contains("when-equations are not supported yet"),
+        "{}",
+        o.stderr
+    );
+    assert!(
+        !o.stderr.contains("syntax") && !o.stderr.contains("expected"),
+        "{}",
+        o.stderr
+    );
+    assert!(!o.stderr.contains("has no value"), "{}", o.stderr);
+    assert!(
+        o.stderr.contains("two.hyd: 1 error(s)"),
+        "one error: {}",
+        o.stderr
+    );
+    // the other models simulate
+    let o = run(hydro()
+        .args(["simulate"])
+        .arg(&file)
+        .args(["--model", "Uses", "--t-end", "0.1"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+}

@@ -280,6 +280,48 @@ impl<'a> Flattener<'a> {
 
     // ------------------------------------------------------------ variables
 
+    /// A hidden variable holding `e`, named `name` (a name no model can
+    /// write): a parameter where `e` reads parameters only, else a variable
+    /// with the equation `name = e`.
+    pub fn auxiliary(&mut self, name: &str, e: Expr, ty: super::value::Ty, span: Span) -> Expr {
+        let parameter = self.is_parameter_expr(&e);
+        let pre = super::instance::Prefixes {
+            variability: parameter.then_some(ast::Variability::Parameter),
+            ..super::instance::Prefixes::default()
+        };
+        let root = self.root;
+        let node = self.new_scalar(
+            root,
+            name.to_string(),
+            ty,
+            super::modifier::Mod::default(),
+            pre,
+            span,
+            String::new(),
+        );
+        let super::instance::NodeKind::Scalar(v) = self.nodes[node].kind else {
+            return e;
+        };
+        self.vars[v].hidden = true;
+        self.vars[v].final_ = true;
+        if parameter {
+            self.vars[v].binding = Some(e.clone());
+            self.info[v].binding = Some(Some(e));
+        } else {
+            self.info[v].binding = Some(None);
+            self.equations.push(Equation {
+                lhs: Expr::Var(v),
+                rhs: e,
+                origin: Origin {
+                    kind: OriginKind::Binding,
+                    component: String::new(),
+                    span,
+                },
+            });
+        }
+        Expr::Var(v)
+    }
+
     /// The binding of variable `v` as a flat expression (resolved once).
     pub fn binding_of(&mut self, v: VarId) -> Result<Option<Expr>, Diagnostic> {
         if let Some(b) = &self.info[v].binding {
@@ -548,11 +590,12 @@ impl<'a> Flattener<'a> {
                 component: var.name.clone(),
                 span: var.span,
             };
+            // (enough digits to tell a value just out of range from the bound)
             let value_part = MessagePart::Value(
                 Expr::Var(v),
                 Format {
                     kind: FormatKind::Real {
-                        significant_digits: 6,
+                        significant_digits: 10,
                     },
                     min_length: 0,
                     left_justified: true,

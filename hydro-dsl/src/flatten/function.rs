@@ -25,6 +25,9 @@ use super::Flattener;
 
 /// Most iterations of one loop while inlining.
 const MAX_ITERATIONS: usize = 100_000;
+/// Most iterations of a while loop whose condition depends on the inputs:
+/// unrolled this far, with a run-time check that it was enough.
+const MAX_OPEN_ITERATIONS: usize = 200;
 /// Deepest nesting of inlined calls.
 const MAX_CALL_DEPTH: usize = 32;
 
@@ -54,6 +57,8 @@ struct Exec {
     /// True once a `break` of each enclosing loop has been reached.
     brk: Vec<Expr>,
     depth: usize,
+    /// The function, for messages and the names of auxiliary variables.
+    fname: String,
 }
 
 impl Exec {
@@ -287,11 +292,15 @@ impl<'a> Flattener<'a> {
             ret: Expr::Bool(false),
             brk: Vec::new(),
             depth: fctx_depth,
+            fname: fname.clone(),
         };
         let stmts: Vec<(&'a ast::Statement, FrameId)> = body.algorithm;
         for (st, frame) in stmts {
             self.statement(st, frame, &Expr::Bool(true), &mut ex)?;
         }
+        // Relations in a function generate no events (Modelica §12.7.4),
+        // unless its annotation says GenerateEvents = true.
+        let events = generates_events(self.lib.class(id));
         let mut outs = Vec::new();
         for o in &body.outputs {
             let name = &o.decl.name.name;
@@ -303,7 +312,8 @@ impl<'a> Flattener<'a> {
                         "never assigned",
                     ))
                 }
-                Some(val) => outs.push(val.clone()),
+                Some(val) if events => outs.push(val.clone()),
+                Some(val) => outs.push(without_events(val.clone())),
             }
         }
         Ok(outs)
@@ -615,18 +625,11 @@ impl<'a> Flattener<'a> {
                         Some(false) => break,
                         Some(true) => {}
                         None => {
+                            // the number of iterations depends on the inputs
+                            let r =
+                                self.open_while(condition, body, frame, path, cond, ex, st.span);
                             ex.brk.pop();
-                            return Err(Diagnostic::error(
-                                "the condition of this while loop depends on the function's inputs: \
-                                 the loop cannot be unrolled when the model is translated",
-                                condition.span,
-                                "depends on the inputs",
-                            )
-                            .with_help(
-                                "functions are inlined into the model; a loop must have a number of \
-                                 iterations known when the model is translated (write a for loop over \
-                                 a fixed range and leave it early with `break`)",
-                            ));
+                            return r;
                         }
                     }
                     n += 1;
@@ -689,6 +692,115 @@ impl<'a> Flattener<'a> {
             }
         }
         Ok(())
+    }
+
+    /// A while loop whose condition (`cond`, now) depends on the inputs:
+    /// unrolled under the condition that it still runs, each iteration's
+    /// values kept in auxiliary variables (so that the expressions grow
+    /// with the iterations, not exponentially), up to
+    /// [`MAX_OPEN_ITERATIONS`]; a run-time check stops a run that would
+    /// need more. The conditions are evaluated as they stand (no events),
+    /// as relations in functions are.
+    #[allow(clippy::too_many_arguments)]
+    fn open_while(
+        &mut self,
+        condition: &'a ast::Expr,
+        body: &'a [ast::Statement],
+        frame: FrameId,
+        path: &Expr,
+        mut cond: Expr,
+        ex: &mut Exec,
+        span: Span,
+    ) -> Result<(), Diagnostic> {
+        let scope = Scope { node: None, frame };
+        let mut running = v::and(ex.live(), no_event(cond.clone()));
+        let mut iteration = 0usize;
+        loop {
+            if v::truth(&running) == Some(false) {
+                return Ok(());
+            }
+            if iteration == MAX_OPEN_ITERATIONS {
+                break;
+            }
+            iteration += 1;
+            let before = ex.env.clone();
+            let mut run = ex.clone();
+            let p = v::and(path.clone(), running.clone());
+            for s in body {
+                self.statement(s, frame, &p, &mut run)?;
+            }
+            let other = ex.clone();
+            ex.merge(vec![(running.clone(), run)], other)
+                .map_err(|m| Diagnostic::error(m, span, "in this while loop"))?;
+            self.keep_in_auxiliaries(ex, &before, iteration, span);
+            cond = {
+                let ctx = Ctx {
+                    scope,
+                    locals: Some(&ex.env),
+                    depth: ex.depth,
+                };
+                self.scalar_value(condition, &ctx)?.0
+            };
+            running = v::and(running, v::and(ex.live(), no_event(cond.clone())));
+        }
+        // still running after the last unrolled iteration: a run needing
+        // more is stopped
+        let location = self.lib.sources.location(span);
+        self.asserts.push(crate::flat::Assert {
+            condition: no_event(v::not(running)),
+            message: vec![MessagePart::Text(format!(
+                "the while loop of `{}` needs more than {MAX_OPEN_ITERATIONS} iterations here (hydro unrolls it that far)",
+                ex.fname
+            ))],
+            level: AssertLevel::Error,
+            kind: CheckKind::Assert,
+            origin: Origin {
+                kind: OriginKind::Equation,
+                component: String::new(),
+                span,
+            },
+            location,
+        });
+        Ok(())
+    }
+
+    /// The values that changed since `before` kept in auxiliary variables
+    /// (each used from then on by name, not by copying its expression).
+    fn keep_in_auxiliaries(
+        &mut self,
+        ex: &mut Exec,
+        before: &Locals,
+        iteration: usize,
+        span: Span,
+    ) {
+        let names: Vec<String> = ex.env.vars.iter().map(|(n, _)| n.clone()).collect();
+        for n in names {
+            let Some(val) = ex.env.get(&n).cloned() else {
+                continue;
+            };
+            if before.get(&n) == Some(&val) {
+                continue;
+            }
+            let kept = self.auxiliary_value(val, &format!("${}.{n}.{iteration}", ex.fname), span);
+            ex.env.set(&n, kept);
+        }
+    }
+
+    fn auxiliary_value(&mut self, val: Value, name: &str, span: Span) -> Value {
+        match val {
+            Value::Scalar(e, ty) if !matches!(e, Expr::Var(_) | Expr::Num(_) | Expr::Bool(_)) => {
+                Value::Scalar(self.auxiliary(name, e, ty, span), ty)
+            }
+            Value::Record(r) => {
+                let mut rec = (*r).clone();
+                for (f, x) in rec.fields.iter_mut() {
+                    let old = std::mem::replace(x, Value::Unassigned);
+                    *x = self.auxiliary_value(old, &format!("{name}.{f}"), span);
+                }
+                Value::Record(Rc::new(rec))
+            }
+            other => other,
+        }
     }
 
     fn for_loop(
@@ -907,6 +1019,68 @@ impl<'a> Flattener<'a> {
             location,
         });
         Ok(())
+    }
+}
+
+/// `annotation(GenerateEvents = true)` of a function.
+fn generates_events(info: &crate::library::ClassInfo) -> bool {
+    let ClassBody::Long { annotations, .. } = &info.def.body else {
+        return false;
+    };
+    annotations.iter().flat_map(|a| &a.args).any(|a| {
+        a.name.dotted() == "GenerateEvents"
+            && a.modification
+                .as_ref()
+                .and_then(|m| m.binding.as_ref())
+                .is_some_and(|b| matches!(b.kind, ast::ExprKind::Bool(true)))
+    })
+}
+
+/// A value whose relations are evaluated as they stand (`noEvent`).
+fn without_events(val: Value) -> Value {
+    match val {
+        Value::Scalar(e, t) if has_event_source(&e) => Value::Scalar(no_event(e), t),
+        Value::Record(r) => {
+            let mut rec = (*r).clone();
+            for (_, x) in rec.fields.iter_mut() {
+                let old = std::mem::replace(x, Value::Unassigned);
+                *x = without_events(old);
+            }
+            Value::Record(Rc::new(rec))
+        }
+        other => other,
+    }
+}
+
+/// Whether `e` holds something that would generate an event: a relation,
+/// `abs`, `sign`, `min` or `max` outside `noEvent`.
+fn has_event_source(e: &Expr) -> bool {
+    use crate::flat::Builtin as B;
+    match e {
+        Expr::Builtin(B::NoEvent, _) => false,
+        Expr::Builtin(B::Abs | B::Sign | B::Min | B::Max, _) => true,
+        Expr::Binary(op, a, b) => {
+            matches!(
+                op,
+                ast::BinOp::Lt | ast::BinOp::Le | ast::BinOp::Gt | ast::BinOp::Ge
+            ) || has_event_source(a)
+                || has_event_source(b)
+        }
+        Expr::Unary(_, a) => has_event_source(a),
+        Expr::If(bs, o) => {
+            bs.iter()
+                .any(|(c, x)| has_event_source(c) || has_event_source(x))
+                || has_event_source(o)
+        }
+        Expr::Builtin(_, args) => args.iter().any(has_event_source),
+        _ => false,
+    }
+}
+
+fn no_event(e: Expr) -> Expr {
+    match v::truth(&e) {
+        Some(_) => e,
+        None => Expr::Builtin(crate::flat::Builtin::NoEvent, vec![e]),
     }
 }
 

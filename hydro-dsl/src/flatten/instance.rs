@@ -772,6 +772,7 @@ impl<'a> Flattener<'a> {
                 let frame = self.frame(id, Some(node), cparent);
                 self.register_body(node, id, frame, &m, pre);
                 self.check_modified_elements(node, &m, id);
+                self.check_protected_modified(node, &m);
                 self.instantiate_all(node);
                 if self.inst(node).is_some_and(|i| i.connector) {
                     self.register_connector(node, span, None);
@@ -965,6 +966,7 @@ impl<'a> Flattener<'a> {
             display_unit: None,
             state_select: None,
             protected: pre.protected,
+            hidden: false,
             structural: false,
             description: desc,
             span,
@@ -1020,6 +1022,33 @@ impl<'a> Flattener<'a> {
                 d = d.with_help(format!("did you mean {}?", quote_list(&near)));
             }
             self.err(d);
+        }
+    }
+
+    /// A protected element cannot be modified from outside its class (a
+    /// component's declaration or a short class); an extends clause of a
+    /// derived class may.
+    fn check_protected_modified(&mut self, node: NodeId, m: &Mod<'a>) {
+        let Some(inst) = self.inst(node) else { return };
+        let mut bad = Vec::new();
+        for (n, am) in m.names() {
+            if let Some(&k) = inst.by_name.get(n) {
+                if inst.elems[k].protected && !is_attribute(n) {
+                    bad.push((n.to_string(), am.span, inst.elems[k].decl.name.span));
+                }
+            }
+        }
+        let path = self.nodes[node].path.clone();
+        for (n, span, decl) in bad {
+            self.err(
+                Diagnostic::error(
+                    format!("`{path}.{n}` is protected and cannot be modified from outside its class"),
+                    span,
+                    "modified here",
+                )
+                .with_label(decl, "declared protected here")
+                .with_help("only public elements can be modified; a class that extends it may modify it in its extends clause"),
+            );
         }
     }
 

@@ -1,0 +1,367 @@
+//! The Modelica idioms of `tests/idioms/`, each against an independent
+//! reference: a closed form (stated in the model file's header), or the
+//! text a rule of the specification gives. Several of them gave a wrong
+//! answer without a word before hydro supported the idiom: a record bound
+//! as a whole kept its defaults, assertions and ranges were never checked,
+//! nominal values were dropped.
+
+use std::path::PathBuf;
+
+use hydro::interpreted::InterpretedModel;
+use hydro::{
+    Model, OutputTimes, SimulationOptions, SolverError, SolverOptions, Tolerance, Trajectory,
+};
+use hydro_dsl::diagnostic::render_all;
+use hydro_dsl::flatten::Options;
+use hydro_dsl::library::Library;
+
+fn file(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("idioms")
+        .join(name)
+}
+
+/// `model` of idiom file `name` (with the built-in library), flattened with
+/// `options`.
+fn compile_with(name: &str, model: &str, options: &Options) -> InterpretedModel {
+    let path = file(name);
+    let lib = Library::for_file_on(&path, name, &[]);
+    assert!(
+        lib.diagnostics.is_empty(),
+        "{}",
+        render_all(&lib.diagnostics, &lib.sources, false)
+    );
+    match InterpretedModel::compile_with(&lib, model, options) {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    }
+}
+
+fn compile(name: &str, model: &str) -> InterpretedModel {
+    compile_with(name, model, &Options::default())
+}
+
+fn options(t_end: f64, dt: f64, rtol: f64) -> SimulationOptions {
+    SimulationOptions {
+        t0: 0.0,
+        t_end,
+        output: OutputTimes::Every(dt),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(rtol),
+            atol: Tolerance::Scalar(rtol * 1e-2),
+            ..SolverOptions::default()
+        },
+    }
+}
+
+fn run(m: &InterpretedModel, t_end: f64, dt: f64, rtol: f64) -> Trajectory {
+    match hydro::simulate(m, &options(t_end, dt, rtol)) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("the run fails: {e}"),
+    }
+}
+
+fn fail(m: &InterpretedModel, t_end: f64, dt: f64) -> (SolverError, Trajectory) {
+    match hydro::simulate(m, &options(t_end, dt, 1e-8)) {
+        Ok(_) => panic!("the run must fail"),
+        Err(x) => x,
+    }
+}
+
+/// The largest deviation of column `name` from `f(t)`.
+fn deviation(traj: &Trajectory, name: &str, f: impl Fn(f64) -> f64) -> f64 {
+    let col = traj
+        .column(name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    traj.t
+        .iter()
+        .zip(&col)
+        .map(|(&t, &v)| (v - f(t)).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_record_reaches_its_component_as_one_binding_a_constructor_or_fields() {
+    let mut m = compile("record_binding.hyd", "RecordBinding");
+    let traj = run(&m, 2.0, 0.01, 1e-9);
+    for osc in ["whole", "constructed", "fields"] {
+        let dev = deviation(&traj, &format!("{osc}.x"), |t| (5.0 * t).cos());
+        assert!(dev < 1e-5, "{osc}: x deviates from cos(5t) by {dev}");
+        let w = m.parameter(
+            m.parameter_index(&format!("{osc}.data.w"))
+                .expect("a parameter"),
+        );
+        assert!((w - 5.0).abs() < 1e-12, "{osc}.data.w = {w}");
+    }
+    // a field of the record parameter, set: the component bound to it follows
+    hydro::model::set_parameter_by_name(&mut m, "d1.m", 8.0).expect("settable");
+    let traj = run(&m, 2.0, 0.01, 1e-9);
+    let dev = deviation(&traj, "whole.x", |t| (2.5 * t).cos());
+    assert!(dev < 1e-5, "whole.x deviates from cos(2.5t) by {dev}");
+    // and the record bound by a constructor keeps its own values
+    let dev = deviation(&traj, "constructed.x", |t| (5.0 * t).cos());
+    assert!(dev < 1e-5, "{dev}");
+}
+
+#[test]
+fn records_pass_through_functions_and_nest() {
+    let m = compile("record_function.hyd", "RecordFunction");
+    let traj = run(&m, 1.0, 0.1, 1e-8);
+    let pi = std::f64::consts::PI;
+    let (d, r) = (0.1f64, 0.056f64);
+    let piston = pi / 4.0 * d * d;
+    let annulus = pi / 4.0 * (d * d - r * r);
+    let p = |name: &str| m.parameter(m.parameter_index(name).expect("a parameter"));
+    assert!((p("A.piston") - piston).abs() < 1e-15);
+    assert!((p("A.annulus") - annulus).abs() < 1e-15);
+    assert_eq!(p("cyl.geo.D"), 0.1);
+    assert_eq!(p("cyl.stroke"), 0.5);
+    assert!(deviation(&traj, "p1", |t| 1000.0 * t / piston) < 1e-6);
+    assert!(deviation(&traj, "p2", |t| 1000.0 * t / annulus) < 1e-6);
+}
+
+#[test]
+fn assertions_act_before_the_run_at_initialization_during_it_and_in_functions() {
+    // on parameters: before the run, with nothing computed
+    let (e, traj) = fail(&compile("assertions.hyd", "ParameterAssert"), 1.0, 0.1);
+    let SolverError::Assertion {
+        t,
+        message,
+        location,
+        ..
+    } = &e
+    else {
+        panic!("{e}");
+    };
+    assert_eq!(*t, 0.0);
+    assert_eq!(
+        message,
+        "rod diameter 0.056 must be smaller than the bore 0.05"
+    );
+    assert!(location.ends_with("assertions.hyd:14:3"), "{location}");
+    assert!(traj.is_empty());
+    // at initialization
+    let (e, traj) = fail(&compile("assertions.hyd", "InitialAssert"), 1.0, 0.1);
+    let SolverError::Assertion { t, message, .. } = &e else {
+        panic!("{e}");
+    };
+    assert_eq!((*t, message.as_str()), (0.0, "x = 2 starts above 1"));
+    assert!(traj.is_empty());
+    // during the run: at the instant the limit is reached, the results up
+    // to it kept
+    let (e, traj) = fail(&compile("assertions.hyd", "RunAssert"), 1.0, 0.01);
+    let SolverError::Assertion { t, message, .. } = &e else {
+        panic!("{e}");
+    };
+    assert!((t - 0.35).abs() < 1e-9, "at t = {t}");
+    assert_eq!(message, "x = 0.7 reached the limit");
+    assert!((traj.t_reached - 0.35).abs() < 1e-9);
+    let last = *traj.t.last().expect("rows");
+    assert!((0.34..=0.35).contains(&last), "last row at {last}");
+    // inside a function
+    let (e, _) = fail(&compile("assertions.hyd", "FunctionAssert"), 2.0, 0.01);
+    let SolverError::Assertion { t, message, .. } = &e else {
+        panic!("{e}");
+    };
+    assert!((t - 1.0).abs() < 1e-9, "at t = {t}");
+    assert!(
+        message.starts_with("safeSqrt of the negative number -"),
+        "{message}"
+    );
+    // a warning: once, and the run goes on
+    let traj = run(&compile("assertions.hyd", "WarningAssert"), 1.0, 0.01, 1e-8);
+    assert_eq!(traj.warnings.len(), 1, "{:?}", traj.warnings);
+    assert!((traj.warnings[0].t - 0.25).abs() < 1e-9);
+    assert_eq!(traj.warnings[0].message, "x passed 0.25");
+    assert_eq!(traj.t_reached, 1.0);
+}
+
+#[test]
+fn string_writes_each_type_as_c_printf_does() {
+    let (e, _) = fail(&compile("string_format.hyd", "Formats"), 1.0, 0.1);
+    let SolverError::Assertion { message, .. } = &e else {
+        panic!("{e}");
+    };
+    // python3: '[%g|%.3g|%-10g|%10g|%g|%d|%s|%s|%8.3f|%g]' % (x, x, x, x,
+    // 1.5e-7, 42, 'true', 'hold', x, 123456789.0) with x = 3.14159265358979
+    assert_eq!(
+        message,
+        "[3.14159|3.14|3.14159   |   3.14159|1.5e-07|42|true|hold|   3.142|1.23457e+08]"
+    );
+}
+
+#[test]
+fn ranges_warn_for_variables_and_stop_for_parameters() {
+    let mut m = compile("ranges.hyd", "Ranges");
+    let traj = run(&m, 5.0, 0.01, 1e-9);
+    let above = (2.0f64 / 3.0).asin();
+    let below = std::f64::consts::PI + above;
+    assert_eq!(traj.warnings.len(), 2, "{:?}", traj.warnings);
+    assert!(
+        (traj.warnings[0].t - above).abs() < 1e-6,
+        "{:?}",
+        traj.warnings[0]
+    );
+    assert!(
+        traj.warnings[0].message.contains("`p`")
+            && traj.warnings[0].message.contains("above its maximum 2")
+    );
+    assert!(
+        (traj.warnings[1].t - below).abs() < 1e-6,
+        "{:?}",
+        traj.warnings[1]
+    );
+    assert!(traj.warnings[1].message.contains("below its minimum 0"));
+    assert_eq!(traj.t_reached, 5.0);
+    // a parameter out of range: an error before the run
+    let i = m.parameter_index("V").expect("a parameter");
+    m.set_parameter(i, -1.0);
+    let (e, traj) = fail(&m, 5.0, 0.01);
+    let SolverError::Assertion {
+        t,
+        message,
+        variable,
+        ..
+    } = &e
+    else {
+        panic!("{e}");
+    };
+    assert_eq!((*t, variable.as_str()), (0.0, "V"));
+    assert!(message.contains("below its minimum 0"), "{message}");
+    assert!(traj.is_empty());
+}
+
+#[test]
+fn nominal_scales_the_absolute_tolerance() {
+    let m = compile("nominal.hyd", "Nominal");
+    let exact = |t: f64| 1e-9 * (-t).exp();
+    let rel = |traj: &Trajectory| deviation(traj, "c", exact) / 1e-9;
+    let traj = run(&m, 5.0, 0.05, 1e-6);
+    assert!(
+        rel(&traj) < 1e-4,
+        "relative error {} with the nominal",
+        rel(&traj)
+    );
+    // the same run without the nominal: the default absolute tolerance is
+    // ten times the variable, and the answer has no digit
+    let mut o = options(5.0, 0.05, 1e-6);
+    o.solver.atol_from_nominal = false;
+    let traj = hydro::simulate(&m, &o).map_err(|e| e.0).expect("runs");
+    assert!(
+        rel(&traj) > 1e-2,
+        "relative error {} without it",
+        rel(&traj)
+    );
+}
+
+#[test]
+fn a_conditional_component_goes_with_its_connections() {
+    let (q, v, b, g, gl) = (1e-4, 1e-3, 1e9, 1e-11, 4e-11);
+    let exact = |gt: f64| move |t: f64| q / gt * (1.0 - (-gt * b / v * t).exp());
+    let with = compile("conditional.hyd", "Conditional");
+    let traj = run(&with, 0.2, 0.002, 1e-9);
+    let dev = deviation(&traj, "volume.p", exact(g + gl));
+    assert!(dev < 1e-3 * q / (g + gl), "{dev}");
+    assert!(traj.index_of("leak.q").is_some());
+    // useLeak is structural: flattened again without the leak
+    let m = compile("conditional.hyd", "Conditional");
+    let i = m.parameter_index("useLeak").expect("a parameter");
+    assert!(m.parameter_is_structural(i));
+    let options = Options {
+        overrides: vec![("useLeak".into(), 0.0)],
+        ..Options::default()
+    };
+    let without = compile_with("conditional.hyd", "Conditional", &options);
+    let traj = run(&without, 0.2, 0.002, 1e-9);
+    let dev = deviation(&traj, "volume.p", exact(g));
+    assert!(dev < 1e-3 * q / g, "{dev}");
+    assert!(traj.index_of("leak.q").is_none());
+}
+
+#[test]
+fn replaceable_classes_and_components_take_their_redeclarations() {
+    let laminar = |g: f64, dp: f64| g * dp;
+    let turbulent = |k: f64, dp: f64| k * dp.signum() * dp.abs().sqrt();
+    let m = compile("replaceable.hyd", "Circuit");
+    let traj = run(&m, 1.0, 0.05, 1e-8);
+    assert!(deviation(&traj, "laminar.q", |t| laminar(1e-10, 1e5 * t)) < 1e-15);
+    assert!(deviation(&traj, "turbulent.q", |t| turbulent(2e-6, 1e5 * t)) < 1e-12);
+    assert!(deviation(&traj, "direct.q", |_| laminar(1e-10, 2e5)) < 1e-15);
+    assert!(deviation(&traj, "tight.q", |_| laminar(5e-11, 1e5)) < 1e-15);
+    let m = compile("replaceable.hyd", "Redeclared");
+    let traj = run(&m, 1.0, 0.05, 1e-8);
+    assert!(deviation(&traj, "direct.q", |_| turbulent(3e-6, 4e4)) < 1e-15);
+    assert!(traj.index_of("direct.G").is_none());
+}
+
+#[test]
+fn enumerations_choose_modes_and_set_by_literal() {
+    let mut m = compile("enumeration.hyd", "Modes.Circuit");
+    let traj = run(&m, 1.0, 0.1, 1e-8);
+    for (valve, opening, code) in [
+        ("up", 1.0, 1.0),
+        ("still", 0.0, 2.0),
+        ("down", -0.5, 3.0),
+        ("chosen", 0.0, 2.0),
+    ] {
+        assert!(
+            deviation(&traj, &format!("{valve}.y"), |t| opening * t) < 1e-12,
+            "{valve}"
+        );
+        assert_eq!(traj.last(&format!("{valve}.code")), Some(code), "{valve}");
+    }
+    let i = m.parameter_index("mode").expect("a parameter");
+    let lower = hydro::model::parse_parameter_value(&m, i, "Mode.lower").expect("a literal");
+    assert_eq!(lower, 3.0);
+    assert_eq!(
+        hydro::model::parse_parameter_value(&m, i, "Modes.Mode.lift"),
+        Some(1.0)
+    );
+    assert_eq!(hydro::model::parse_parameter_value(&m, i, "sideways"), None);
+    hydro::model::set_parameter_by_name(&mut m, "mode", lower).expect("settable");
+    let traj = run(&m, 1.0, 0.1, 1e-8);
+    assert!(deviation(&traj, "chosen.y", |t| -0.5 * t) < 1e-12);
+    assert!(hydro::model::set_parameter_by_name(&mut m, "mode", 4.0).is_err());
+}
+
+#[test]
+fn a_parameter_with_fixed_false_is_determined_at_initialization() {
+    let m = compile("initial_parameter.hyd", "Preload");
+    let traj = run(&m, 1.0, 0.1, 1e-9);
+    assert!(deviation(&traj, "L0", |_| 0.7) < 1e-9);
+    assert!(deviation(&traj, "L_half", |_| 0.35) < 1e-9);
+    assert!(deviation(&traj, "x", |_| 0.2) < 1e-9);
+}
+
+#[test]
+fn der_of_an_expression_follows_the_chain_rule() {
+    let m = compile("derivative.hyd", "Derivative");
+    let traj = run(&m, 2.0, 0.1, 1e-9);
+    assert!(deviation(&traj, "v", |t| 3.0 / 2.0 * t) < 1e-7);
+    assert!(deviation(&traj, "y", |t| 1.0 / (1.0 + t)) < 1e-6);
+    assert!(deviation(&traj, "z", |t| (1.0 + t) * (1.0 + t)) < 1e-6);
+}
+
+#[test]
+fn functions_with_loops_returns_and_several_outputs_inline_exactly() {
+    let m = compile("functions.hyd", "Functions.Use");
+    let traj = run(&m, 1.0, 0.05, 1e-8);
+    assert!(deviation(&traj, "s", |_| 10.0) == 0.0);
+    assert!(deviation(&traj, "k", |_| 4.0) == 0.0);
+    assert!(deviation(&traj, "c", |t| (t - 0.5).clamp(0.0, 0.2)) < 1e-12);
+    assert!(deviation(&traj, "lo", |t| t.min(1.0 - t)) < 1e-12);
+    assert!(deviation(&traj, "hi", |t| t.max(1.0 - t)) < 1e-12);
+    // a while loop whose iterations depend on its input
+    assert!(deviation(&traj, "r", |t| (1.0 + 100.0 * t).sqrt()) < 1e-10);
+    // n is structural (the loops unroll for it): a new value needs a new
+    // translation, which gives the new sum
+    let i = m.parameter_index("n").expect("a parameter");
+    assert!(m.parameter_is_structural(i));
+    let options = Options {
+        overrides: vec![("n".into(), 6.0)],
+        ..Options::default()
+    };
+    let m = compile_with("functions.hyd", "Functions.Use", &options);
+    let traj = run(&m, 1.0, 0.05, 1e-8);
+    assert_eq!(traj.last("s"), Some(21.0));
+}
