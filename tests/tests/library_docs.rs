@@ -73,8 +73,14 @@ fn every_class_has_a_page_with_its_parameters() {
         if !c.full_name.starts_with("Hydro.") || c.kind() == ClassKind::Package || top_package {
             continue;
         }
-        // Types of Hydro.Units are documented together on its page.
+        // Types of Hydro.Units are documented together on its page, and a
+        // class nested in a model (a replaceable flow law) on the model's.
         if c.kind() == ClassKind::Type {
+            continue;
+        }
+        if c.parent
+            .is_some_and(|p| lib.class(p).kind() != ClassKind::Package)
+        {
             continue;
         }
         let path = docs.join(format!("{}.md", c.full_name));

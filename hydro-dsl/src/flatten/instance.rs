@@ -1005,7 +1005,8 @@ impl<'a> Flattener<'a> {
             return;
         }
         let Some(inst) = self.inst(node) else { return };
-        let names: Vec<String> = inst.by_name.keys().cloned().collect();
+        // (in declaration order: the suggestions do not depend on hashing)
+        let names: Vec<String> = inst.elems.iter().map(|e| e.name.clone()).collect();
         let full = self.lib.class(class).full_name.clone();
         for (n, span) in missing {
             let near: Vec<String> = names
