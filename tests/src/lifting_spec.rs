@@ -1,5 +1,5 @@
 //! A hand-written, independent implementation of the shared spec's lifting
-//! system (`shared/reference/lifting-system.md`: pump, supply line, relief
+//! system (`docs/reference/lifting-system.md`: pump, supply line, relief
 //! valve, flow divider, two cylinders with end stops), implementing
 //! [`hydro::Model`] with an analytic Jacobian and the spec's event
 //! semantics: every relation (`time >= t_on`, the comparisons inside each

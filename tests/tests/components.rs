@@ -323,3 +323,114 @@ fn fluid_volume_is_conserved_over_fig16() {
         "volume not conserved: {balance:e} of {delivered:e}"
     );
 }
+
+/// A model of `text` (with the built-in library), run.
+fn run_text(text: &str, model: &str, t_end: f64, dt: f64) -> Trajectory {
+    let mut lib = Library::new();
+    lib.load(&Library::builtin_dir());
+    lib.load_text("rig.hyd", text);
+    assert!(
+        lib.diagnostics.is_empty(),
+        "{}",
+        render_all(&lib.diagnostics, &lib.sources, false)
+    );
+    let m = match InterpretedModel::compile(&lib, model) {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    };
+    let opts = SimulationOptions {
+        t0: 0.0,
+        t_end,
+        output: OutputTimes::Every(dt),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(1e-8),
+            atol: Tolerance::Scalar(1e-11),
+            ..Default::default()
+        },
+    };
+    hydro::simulate(&m, &opts)
+        .map_err(|e| e.0)
+        .expect("the rig runs")
+}
+
+#[test]
+fn the_orifice_takes_a_redeclared_laminar_law_and_its_oil() {
+    let rig = r#"
+model Rig
+  parameter Hydro.Media.Oil cold(rho = 880, nu = 200e-6) "Cold oil";
+  Hydro.Blocks.Ramp ramp(height = 1e6, duration = 1);
+  Hydro.Sources.PressureSource source;
+  Hydro.Sources.Tank tank;
+  Hydro.Valves.Orifice laminar(A = 2e-6, oil = cold,
+    redeclare block Characteristic = Hydro.Valves.Characteristics.Laminar(delta = 0.25));
+  Hydro.Valves.Orifice turbulent(A = 2e-6, oil = cold);
+equation
+  connect(ramp.y, source.p_in);
+  connect(source.port, laminar.port_a);
+  connect(laminar.port_b, tank.port);
+  connect(source.port, turbulent.port_a);
+  connect(turbulent.port_b, tank.port);
+end Rig;
+"#;
+    let t = run_text(rig, "Rig", 1.0, 0.05);
+    let a = 2e-6f64;
+    let d_h = (4.0 * a / std::f64::consts::PI).sqrt();
+    let (dp, ql, qt) = (
+        col(&t, "laminar.dp"),
+        col(&t, "laminar.q"),
+        col(&t, "turbulent.q"),
+    );
+    for i in 0..t.len() {
+        let laminar = 0.25 * a * d_h * dp[i] / (880.0 * 200e-6);
+        assert!(
+            close(ql[i], laminar, 1e-12, 1e-18),
+            "laminar at {}: {} vs {laminar}",
+            dp[i],
+            ql[i]
+        );
+        // the default law, with the record's density
+        let turbulent = 0.7 * a * (2.0f64 / 880.0).sqrt() * reg_root(dp[i], 1e4);
+        assert!(
+            close(qt[i], turbulent, 1e-12, 1e-18),
+            "turbulent: {} vs {turbulent}",
+            qt[i]
+        );
+    }
+    assert!(
+        dp.last().is_some_and(|&p| p > 9.9e5),
+        "the ramp reached 1 MPa"
+    );
+}
+
+#[test]
+fn the_tandem_centre_passes_the_supply_to_tank_and_the_closed_one_does_not() {
+    let rig = r#"
+model Rig
+  parameter Hydro.Types.SpoolCentre centre = Hydro.Types.SpoolCentre.tandem;
+  Hydro.Blocks.Constant p(k = 1e6);
+  Hydro.Blocks.Constant spool(k = 0);
+  Hydro.Sources.PressureSource supply;
+  Hydro.Sources.Tank tank;
+  Hydro.Valves.DirectionalValve43 valve(centre = centre, x_c = 1e-3, w = 2e-2);
+equation
+  connect(p.y, supply.p_in);
+  connect(spool.y, valve.x);
+  connect(supply.port, valve.port_P);
+  connect(valve.port_T, tank.port);
+end Rig;
+"#;
+    let t = run_text(rig, "Rig", 0.1, 0.05);
+    // the centre edge: A_PT = w*x_c + A_leak at x = 0, the orifice law at 1 MPa
+    let a_pt = 2e-2 * 1e-3 + 1e-12;
+    let q = 0.65 * a_pt * (2.0f64 / 870.0).sqrt() * reg_root(1e6, 1e4);
+    let qp = col(&t, "valve.port_P.q");
+    assert!(close(qp[0], q, 1e-6, 0.0), "tandem: {} vs {q}", qp[0]);
+    // the closed centre: leakage only, a million times less
+    let closed = rig.replace(
+        "SpoolCentre centre = Hydro.Types.SpoolCentre.tandem",
+        "SpoolCentre centre = Hydro.Types.SpoolCentre.closed",
+    );
+    let t = run_text(&closed, "Rig", 0.1, 0.05);
+    let qp = col(&t, "valve.port_P.q");
+    assert!(qp[0].abs() < q * 1e-6, "closed: {}", qp[0]);
+}

@@ -599,6 +599,13 @@ impl<'a> Flattener<'a> {
                 };
             }
             "String" => return self.string_call(args, span, ctx),
+            // `pure(f(x))` calls an impure function as if it were pure
+            "pure" => {
+                let [ast::Arg::Positional(a)] = args else {
+                    return Err(Diagnostic::error("`pure` takes one argument", span, "here"));
+                };
+                return self.value(a, ctx);
+            }
             "Integer" => {
                 let [ast::Arg::Positional(a)] = args else {
                     return Err(Diagnostic::error(

@@ -233,6 +233,19 @@ impl<'a> Flattener<'a> {
         }
         let is_record = info.kind() == ClassKind::Record;
         let package = self.inst(node).is_some_and(|i| i.package);
+        if let ClassBody::Long {
+            extends: Some(_), ..
+        } = &info.def.body
+        {
+            self.err(Diagnostic::error(
+                format!(
+                    "`{}` is a class extension (`model extends {}`): class extensions are not supported yet",
+                    info.full_name, info.name
+                ),
+                info.def.name.span,
+                "declared here",
+            ));
+        }
         if let ClassBody::Long { sections, .. } = &info.def.body {
             for s in sections {
                 match s {

@@ -326,6 +326,9 @@ fn check_classes(path: &std::path::Path, dirs: &[PathBuf], color: bool) -> ExitC
             diags.extend(hydro::dsl::flatten::check_component(&lib, &c.full_name));
         }
     }
+    // a problem of a class several models use is reported once
+    let mut seen = std::collections::HashSet::new();
+    diags.retain(|d| seen.insert((d.message.clone(), d.primary.span)));
     if !diags.is_empty() {
         say_raw!("{}", diagnostic::render_all(&diags, &lib.sources, color));
         say!(
