@@ -551,6 +551,27 @@ fn singular(
                 .to_string(),
         );
     }
+    // a state that only a `der(expression)` made one: the expression holds
+    // a variable another equation determines
+    let mut involved: Vec<VarId> = Vec::new();
+    for &e in eqs.iter().chain(block) {
+        let q = &m.equations[e];
+        q.lhs.vars(&mut involved);
+        q.rhs.vars(&mut involved);
+    }
+    let chain = m
+        .chain_rule
+        .iter()
+        .find(|(v, _)| involved.contains(v))
+        .copied();
+    if let Some((v, _)) = chain {
+        help.push(format!(
+            "`{}` is a state only because a `der` of an expression holding it was expanded by the chain rule; \
+             another equation determines `{}`, so the system is of higher index, which hydro does not reduce yet: \
+             write that `der` in terms of the states",
+            m.vars[v].name, m.vars[v].name
+        ));
+    }
     if let Some(v) = via {
         let block_text = eq_texts(block);
         help.push(format!(
@@ -561,6 +582,9 @@ fn singular(
         ));
     }
     d = d.with_help(help.join("\n"));
+    if let Some((v, at)) = chain {
+        d = d.with_label(at, format!("this `der` makes `{}` a state", m.vars[v].name));
+    }
     d
 }
 

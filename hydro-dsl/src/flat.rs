@@ -332,6 +332,9 @@ pub struct FlatModel {
     pub initial_equations: Vec<Equation>,
     pub asserts: Vec<Assert>,
     pub enums: Vec<EnumType>,
+    /// The variables a `der(expression)` put under `der` by the chain rule,
+    /// with the place of that `der` (for the messages of a higher index).
+    pub chain_rule: Vec<(VarId, Span)>,
     pub experiment: Experiment,
 }
 

@@ -365,3 +365,82 @@ fn functions_with_loops_returns_and_several_outputs_inline_exactly() {
     let traj = run(&m, 1.0, 0.05, 1e-8);
     assert_eq!(traj.last("s"), Some(21.0));
 }
+
+// The same idioms compiled to Rust: the native backend gives the same
+// checks, messages and types, and a compiled model refuses to set a
+// structural parameter.
+hydro::hydro_model!(NativeConditional = Conditional from "idioms/conditional.hyd");
+hydro::hydro_model!(NativeRanges = Ranges from "idioms/ranges.hyd");
+hydro::hydro_model!(NativeFormats = Formats from "idioms/string_format.hyd");
+hydro::hydro_model!(NativeModes = Modes.Circuit from "idioms/enumeration.hyd");
+
+#[test]
+fn a_compiled_model_refuses_to_set_a_structural_parameter() {
+    let mut m = NativeConditional::default();
+    let e = m.set("useLeak", 0.0).expect_err("structural");
+    assert!(
+        matches!(e, hydro::model::ParameterError::Structural(ref n) if n == "useLeak"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("structural"), "{e}");
+    // a parameter that is not structural is set as usual
+    m.set("q", 2e-4).expect("settable");
+}
+
+#[test]
+fn native_and_interpreted_checks_agree() {
+    // ranges: the same warnings at the same instants
+    let a = run_native(&NativeRanges::default(), 5.0, 0.01);
+    let b = run(&compile("ranges.hyd", "Ranges"), 5.0, 0.01, 1e-9);
+    // (the same file, named as each backend loaded it)
+    let strip = |t: &Trajectory| -> Vec<(f64, String)> {
+        t.warnings
+            .iter()
+            .map(|w| (w.t, w.message.clone()))
+            .collect()
+    };
+    assert_eq!(strip(&a), strip(&b));
+    assert_eq!(a.warnings.len(), 2);
+    assert!(a.warnings[0].location.ends_with("ranges.hyd:10:8"));
+    // messages built by the generated code, and by the interpreter
+    let native = hydro::simulate(&NativeFormats::default(), &options(1.0, 0.1, 1e-8));
+    let interp = hydro::simulate(
+        &compile("string_format.hyd", "Formats"),
+        &options(1.0, 0.1, 1e-8),
+    );
+    let (
+        Err((SolverError::Assertion { message: x, .. }, _)),
+        Err((SolverError::Assertion { message: y, .. }, _)),
+    ) = (native, interp)
+    else {
+        panic!("both fail their assertion");
+    };
+    assert_eq!(x, y);
+    assert_eq!(
+        x,
+        "[3.14159|3.14|3.14159   |   3.14159|1.5e-07|42|true|hold|   3.142|1.23457e+08]"
+    );
+    // types: an enumeration parameter and Integer outputs
+    let n = NativeModes::default();
+    let i = compile("enumeration.hyd", "Modes.Circuit");
+    let k = n.parameter_index("mode").expect("a parameter");
+    assert_eq!(n.parameter_type(k), i.parameter_type(k));
+    assert!(matches!(
+        n.parameter_type(k),
+        hydro::model::ValueType::Enumeration(_)
+    ));
+    assert_eq!(
+        hydro::model::parse_parameter_value(&n, k, "lower"),
+        Some(3.0)
+    );
+    for o in 0..n.n_outputs() {
+        assert_eq!(n.output_type(o), i.output_type(o), "{}", n.output_name(o));
+    }
+}
+
+fn run_native<M: Model>(m: &M, t_end: f64, dt: f64) -> Trajectory {
+    match hydro::simulate(m, &options(t_end, dt, 1e-9)) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("the run fails: {e}"),
+    }
+}

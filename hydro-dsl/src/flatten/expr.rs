@@ -594,6 +594,11 @@ impl<'a> Flattener<'a> {
                         let d = self
                             .time_derivative(&other)
                             .map_err(|m| Diagnostic::error(m, a.span, "in this `der`"))?;
+                        d.visit(&mut |s| {
+                            if let Expr::Der(v) = s {
+                                self.chain_rule.push((*v, span));
+                            }
+                        });
                         Ok(Value::real(d))
                     }
                 };

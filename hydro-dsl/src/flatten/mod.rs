@@ -205,6 +205,8 @@ pub(crate) struct Flattener<'a> {
     pub structural: BTreeSet<VarId>,
     /// The root instance.
     pub root: NodeId,
+    /// The variables put under `der` by the chain rule, and where.
+    pub chain_rule: Vec<(VarId, Span)>,
 }
 
 impl<'a> Flattener<'a> {
@@ -232,6 +234,7 @@ impl<'a> Flattener<'a> {
             enum_of: HashMap::new(),
             structural: BTreeSet::new(),
             root: 0,
+            chain_rule: Vec::new(),
         }
     }
 
@@ -250,6 +253,7 @@ impl<'a> Flattener<'a> {
             initial_equations: std::mem::take(&mut self.initial_equations),
             asserts: std::mem::take(&mut self.asserts),
             enums: std::mem::take(&mut self.enums),
+            chain_rule: std::mem::take(&mut self.chain_rule),
             experiment: annotation::experiment_of(self.lib, id),
         }
     }
