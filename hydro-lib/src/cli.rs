@@ -377,7 +377,33 @@ pub fn model_output_names<M: crate::Model>(model: &M) -> Vec<String> {
 }
 
 /// The columns named by `--vars` (all when empty).
+/// Names given as comma-separated lists (`--vars 'v[1].p,A[1,2]'`): split
+/// at the commas outside brackets.
+pub fn split_names(items: &[String]) -> Vec<String> {
+    let mut out = Vec::new();
+    for item in items {
+        let mut depth = 0i32;
+        let mut cur = String::new();
+        for c in item.chars() {
+            match c {
+                '[' | '(' => depth += 1,
+                ']' | ')' => depth -= 1,
+                _ => {}
+            }
+            if c == ',' && depth <= 0 {
+                out.push(std::mem::take(&mut cur).trim().to_string());
+            } else {
+                cur.push(c);
+            }
+        }
+        out.push(cur.trim().to_string());
+    }
+    out.retain(|s| !s.is_empty());
+    out
+}
+
 pub fn select_columns(names: &[String], vars: &[String]) -> Result<Vec<usize>, String> {
+    let vars = split_names(vars);
     if vars.is_empty() {
         return Ok((0..names.len()).collect());
     }
@@ -411,7 +437,7 @@ pub fn write_csv(
     let mut text = String::from("time");
     for &c in cols {
         text.push(',');
-        text.push_str(&traj.names[c]);
+        text.push_str(&crate::simulate::csv_field(&traj.names[c]));
     }
     text.push('\n');
     for (k, t) in traj.t.iter().enumerate() {

@@ -165,7 +165,7 @@ impl Trajectory {
     pub fn write_csv<W: Write>(&self, mut w: W) -> io::Result<()> {
         write!(w, "time")?;
         for n in &self.names {
-            write!(w, ",{n}")?;
+            write!(w, ",{}", csv_field(n))?;
         }
         writeln!(w)?;
         for i in 0..self.len() {
@@ -177,6 +177,37 @@ impl Trajectory {
         }
         Ok(())
     }
+}
+
+/// A name as a CSV field (RFC 4180): quoted where it holds a comma, a
+/// quote or a line break (`A[1,2]`), quotes doubled inside.
+pub fn csv_field(name: &str) -> std::borrow::Cow<'_, str> {
+    if name.contains([',', '"', '\n', '\r']) {
+        std::borrow::Cow::Owned(format!("\"{}\"", name.replace('"', "\"\"")))
+    } else {
+        std::borrow::Cow::Borrowed(name)
+    }
+}
+
+/// The fields of one CSV line (RFC 4180 quoting).
+pub fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            c => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out
 }
 
 struct Recorder<'a, M: Model> {

@@ -12,8 +12,9 @@ use crate::diagnostic::Diagnostic;
 use crate::flat::*;
 use crate::source::Span;
 
+use super::array;
+use super::expr::{Ctx, SubValue};
 use super::instance::{ElemState, NodeKind};
-use super::scope::Scope;
 use super::{Flattener, NodeId};
 
 /// A `connect(a, b)` between two connector instances.
@@ -34,37 +35,54 @@ impl<'a> Flattener<'a> {
         &mut self,
         a: &'a ast::ComponentRef,
         b: &'a ast::ComponentRef,
-        scope: Scope,
+        ctx: &Ctx<'_>,
         span: Span,
-    ) {
-        let ra = self.connector_ref(a, scope);
-        let rb = self.connector_ref(b, scope);
-        match (ra, rb) {
-            (Ok(Some(x)), Ok(Some(y))) => {
-                let scope_path = scope
-                    .node
-                    .map(|n| self.nodes[n].path.clone())
-                    .unwrap_or_default();
-                self.connects.push(Connect {
-                    a: x,
-                    b: y,
-                    scope_path,
-                    span,
-                });
-            }
-            // a disabled conditional component: the connect goes with it
-            (Ok(None), Ok(_)) | (Ok(_), Ok(None)) => {}
-            (Err(d), _) | (_, Err(d)) => self.err(d),
+    ) -> Result<(), Diagnostic> {
+        let ra = self.connector_refs(a, ctx)?;
+        let rb = self.connector_refs(b, ctx)?;
+        // a disabled conditional component: the connect goes with it
+        let (Some((da, xa, oa)), Some((db, xb, ob))) = (ra, rb) else {
+            return Ok(());
+        };
+        if da != db || xa.len() != xb.len() {
+            return Err(Diagnostic::error(
+                format!(
+                    "cannot connect `{}` (size {}) to `{}` (size {}): the sizes differ",
+                    a.dotted(),
+                    array::shape(&da),
+                    b.dotted(),
+                    array::shape(&db)
+                ),
+                span,
+                "connect of arrays of connectors",
+            ));
         }
+        let scope_path = ctx
+            .scope
+            .node
+            .map(|n| self.nodes[n].path.clone())
+            .unwrap_or_default();
+        for (x, y) in xa.into_iter().zip(xb) {
+            self.connects.push(Connect {
+                a: (x, oa),
+                b: (y, ob),
+                scope_path: scope_path.clone(),
+                span,
+            });
+        }
+        Ok(())
     }
 
-    /// The connector `r` names from `scope`, and whether it is an outside
-    /// connector; `None` when it lies in a disabled conditional component.
-    fn connector_ref(
+    /// The connectors `r` names from the context's instance (one, or an
+    /// array of them with its size), and whether they are outside
+    /// connectors; `None` when they lie in a disabled conditional
+    /// component.
+    #[allow(clippy::type_complexity)]
+    fn connector_refs(
         &mut self,
         r: &'a ast::ComponentRef,
-        scope: Scope,
-    ) -> Result<Option<(NodeId, bool)>, Diagnostic> {
+        ctx: &Ctx<'_>,
+    ) -> Result<Option<(Vec<usize>, Vec<NodeId>, bool)>, Diagnostic> {
         let not_connector = || {
             Diagnostic::error(
                 format!("`{}` is not a connector", r.dotted()),
@@ -72,44 +90,79 @@ impl<'a> Flattener<'a> {
                 "connect needs two connectors",
             )
         };
-        if r.parts.iter().any(|p| !p.subscripts.is_empty()) {
-            return Err(super::expr::arrays_not_supported(r.span));
-        }
-        let Some(mut cur) = scope.node else {
+        let Some(start) = ctx.scope.node else {
             return Err(not_connector());
         };
-        let mut first_is_connector = false;
+        let mut frontier = vec![start];
+        let mut dims = Vec::new();
+        let mut outside = false;
         for (i, p) in r.parts.iter().enumerate() {
             let name = p.name.name.as_str();
-            let Some((state, protected)) = self.elem_state(cur, name) else {
-                return Err(not_connector());
-            };
-            if state == ElemState::Disabled {
-                return Ok(None);
+            let mut next = Vec::with_capacity(frontier.len());
+            for (k, &cur) in frontier.iter().enumerate() {
+                let Some((state, protected)) = self.elem_state(cur, name) else {
+                    return Err(not_connector());
+                };
+                if state == ElemState::Disabled {
+                    return Ok(None);
+                }
+                if protected && i > 0 {
+                    return Err(Diagnostic::error(
+                        format!(
+                            "`{}` is protected: it cannot be connected from outside its component",
+                            r.dotted()
+                        ),
+                        p.name.span,
+                        "protected element",
+                    ));
+                }
+                let Some(n) = self.child(cur, name) else {
+                    // (reported where the element failed)
+                    return Ok(None);
+                };
+                if let NodeKind::Array { dims: ndims, elems } = &self.nodes[n].kind {
+                    let (ndims, elems) = (ndims.clone(), elems.clone());
+                    let subs = self.subscripts(&p.subscripts, &ndims, ctx, r, i)?;
+                    let mut known = Vec::with_capacity(subs.len());
+                    for s in subs {
+                        match s {
+                            SubValue::Known(x) => known.push(x),
+                            SubValue::Dynamic(_, span) => {
+                                return Err(Diagnostic::error(
+                                    "the subscripts of a connect must be known when the model is translated",
+                                    span,
+                                    "depends on the simulation",
+                                ))
+                            }
+                        }
+                    }
+                    let (sel, flats) = array::select(&ndims, &known)
+                        .map_err(|m| Diagnostic::error(m, r.span, "here"))?;
+                    if k == 0 {
+                        dims.extend(sel);
+                    }
+                    next.extend(flats.into_iter().map(|f| elems[f]));
+                } else if !p.subscripts.is_empty() {
+                    return Err(Diagnostic::error(
+                        format!("`{name}` is not an array: it cannot be subscripted"),
+                        p.name.span,
+                        "subscripted here",
+                    ));
+                } else {
+                    next.push(n);
+                }
             }
-            if protected && i > 0 {
-                return Err(Diagnostic::error(
-                    format!(
-                        "`{}` is protected: it cannot be connected from outside its component",
-                        r.dotted()
-                    ),
-                    p.name.span,
-                    "protected element",
-                ));
-            }
-            let Some(n) = self.child(cur, name) else {
-                // (reported where the element failed)
-                return Ok(None);
-            };
             if i == 0 {
-                first_is_connector = self.connectors.contains_key(&n);
+                outside = next
+                    .first()
+                    .is_some_and(|n| self.connectors.contains_key(n));
             }
-            cur = n;
+            frontier = next;
         }
-        if !self.connectors.contains_key(&cur) {
+        if frontier.iter().any(|n| !self.connectors.contains_key(n)) {
             return Err(not_connector());
         }
-        Ok(Some((cur, first_is_connector)))
+        Ok(Some((dims, frontier, outside)))
     }
 
     pub fn connections(&mut self) {

@@ -19,8 +19,8 @@ use super::value::{self as v, Value};
 use super::Flattener;
 
 impl<'a> Flattener<'a> {
-    pub fn equation(&mut self, eq: &'a ast::Equation, scope: Scope, out: &mut Vec<Equation>) {
-        if let Err(d) = self.equation_inner(eq, scope, out) {
+    pub fn equation(&mut self, eq: &'a ast::Equation, ctx: &Ctx<'_>, out: &mut Vec<Equation>) {
+        if let Err(d) = self.equation_inner(eq, ctx, out) {
             self.err(d);
         }
     }
@@ -35,36 +35,38 @@ impl<'a> Flattener<'a> {
     fn equation_inner(
         &mut self,
         eq: &'a ast::Equation,
-        scope: Scope,
+        ctx: &Ctx<'_>,
         out: &mut Vec<Equation>,
     ) -> Result<(), Diagnostic> {
+        let scope = ctx.scope;
         let origin = Origin {
             kind: OriginKind::Equation,
             component: self.component_path(scope),
             span: eq.span,
         };
-        let ctx = Ctx::instance(scope);
         match &eq.kind {
             EquationKind::Simple { lhs, rhs } => {
                 if let ast::ExprKind::Tuple(targets) = &lhs.kind {
-                    return self.tuple_equation(targets, rhs, &ctx, &origin, out);
+                    return self.tuple_equation(targets, rhs, ctx, &origin, out);
                 }
-                let l = self.value(lhs, &ctx)?;
-                let r = self.value(rhs, &ctx)?;
+                let l = self.value(lhs, ctx)?;
+                let r = self.value(rhs, ctx)?;
                 self.equate(l, r, &origin, eq.span, out)
             }
-            EquationKind::Connect { a, b } => {
-                self.connect(a, b, scope, eq.span);
-                Ok(())
-            }
+            EquationKind::Connect { a, b } => self.connect(a, b, ctx, eq.span),
             EquationKind::If { branches, else_ } => {
-                self.if_equation(branches, else_.as_deref(), eq.span, scope, &origin, out)
+                self.if_equation(branches, else_.as_deref(), eq.span, ctx, &origin, out)
             }
-            EquationKind::For { .. } => Err(Diagnostic::error(
-                "for-equations are not supported yet",
-                eq.span,
-                "here",
-            )),
+            EquationKind::For { indices, body } => {
+                // unrolled: each iteration's equations with the iterators
+                // known (Modelica §8.3.2)
+                self.iterate(indices, ctx, eq.span, &mut |f, c| {
+                    for e in body {
+                        f.equation_inner(e, c, out)?;
+                    }
+                    Ok(())
+                })
+            }
             EquationKind::When { .. } => Err(Diagnostic::error(
                 "when-equations are not supported yet",
                 eq.span,
@@ -73,7 +75,7 @@ impl<'a> Flattener<'a> {
             EquationKind::Call { func, args } => match func.dotted().as_str() {
                 "assert" => {
                     let component = origin.component.clone();
-                    self.assertion(args, eq.span, &ctx, &Expr::Bool(true), &component)
+                    self.assertion(args, eq.span, ctx, &Expr::Bool(true), &component)
                 }
                 "terminate" | "reinit" => Err(Diagnostic::error(
                     format!("`{}` is not supported yet", func.dotted()),
@@ -135,6 +137,7 @@ impl<'a> Flattener<'a> {
     }
 
     /// `l = r` of two values: one equation per scalar.
+    #[allow(clippy::only_used_in_recursion)]
     fn equate(
         &mut self,
         l: Value,
@@ -158,8 +161,18 @@ impl<'a> Flattener<'a> {
                 }
                 Ok(())
             }
+            (Value::Array(a), Value::Array(b)) if a.dims == b.dims => {
+                for (x, y) in a.elems.iter().zip(&b.elems) {
+                    self.equate(x.clone(), y.clone(), origin, span, out)?;
+                }
+                Ok(())
+            }
             (a, b) => Err(Diagnostic::error(
-                format!("an equation between a {} and a {}", a.kind(), b.kind()),
+                format!(
+                    "an equation between a {} and a {}",
+                    a.describe(),
+                    b.describe()
+                ),
                 span,
                 "in this equation",
             )),
@@ -190,14 +203,13 @@ impl<'a> Flattener<'a> {
         branches: &'a [(ast::Expr, Vec<ast::Equation>)],
         else_: Option<&'a [ast::Equation]>,
         span: Span,
-        scope: Scope,
+        ctx: &Ctx<'_>,
         origin: &Origin,
         out: &mut Vec<Equation>,
     ) -> Result<(), Diagnostic> {
-        let ctx = Ctx::instance(scope);
         let mut conds = Vec::new();
         for (c, _) in branches {
-            let (x, _) = self.scalar_value(c, &ctx)?;
+            let (x, _) = self.scalar_value(c, ctx)?;
             conds.push((x, c.span));
         }
         // Conditions of parameters only: decided now.
@@ -205,13 +217,13 @@ impl<'a> Flattener<'a> {
             for ((c, cspan), (_, body)) in conds.iter().zip(branches) {
                 if self.eval_expr(c, *cspan, "the condition of an if-equation")? != 0.0 {
                     for e in body {
-                        self.equation(e, scope, out);
+                        self.equation(e, ctx, out);
                     }
                     return Ok(());
                 }
             }
             for e in else_.unwrap_or(&[]) {
-                self.equation(e, scope, out);
+                self.equation(e, ctx, out);
             }
             return Ok(());
         }
@@ -219,7 +231,7 @@ impl<'a> Flattener<'a> {
         for (_, body) in branches {
             let mut b = Vec::new();
             for e in body {
-                self.equation_inner(e, scope, &mut b)?;
+                self.equation_inner(e, ctx, &mut b)?;
             }
             blocks.push(b);
         }
@@ -236,7 +248,7 @@ impl<'a> Flattener<'a> {
         };
         let mut else_block = Vec::new();
         for e in else_ {
-            self.equation_inner(e, scope, &mut else_block)?;
+            self.equation_inner(e, ctx, &mut else_block)?;
         }
         let n = else_block.len();
         if blocks.iter().any(|b| b.len() != n) {
@@ -368,7 +380,10 @@ impl<'a> Flattener<'a> {
             }
             other => {
                 return Err(Diagnostic::error(
-                    format!("`{name}` is a scalar, but it is given a {}", other.kind()),
+                    format!(
+                        "`{name}` is a scalar, but it is given a {}",
+                        other.describe()
+                    ),
                     b.span,
                     "here",
                 ))
@@ -379,23 +394,77 @@ impl<'a> Flattener<'a> {
     }
 
     /// The value of a binding: its expression (or number), then the
-    /// record fields it is projected into.
+    /// record fields and array elements it is projected into. The value
+    /// of an expression shared by the elements of an array is computed
+    /// once.
     pub fn binding_value(&mut self, b: &super::modifier::Binding<'a>) -> Result<Value, Diagnostic> {
+        use super::modifier::Proj;
         let Source::Ast(e) = b.source;
-        let mut val = self.value(e, &Ctx::instance(b.scope))?;
+        let key = (e as *const ast::Expr as usize, b.scope.node, b.scope.frame);
+        let mut val = match self.binding_cache.get(&key) {
+            Some(v) => v.clone(),
+            None => {
+                let v = self.value(e, &Ctx::instance(b.scope))?;
+                if b.proj.iter().any(|p| matches!(p, Proj::Index { .. })) {
+                    self.binding_cache.insert(key, v.clone());
+                }
+                v
+            }
+        };
         for p in &b.proj {
-            let super::modifier::Proj::Field(f) = p;
-            val = match val.field(f) {
-                Some(x) => x.clone(),
-                None => {
-                    return Err(Diagnostic::error(
-                        format!(
-                            "the value given here is a {}, which has no field `{f}`",
-                            val.kind()
-                        ),
-                        b.span,
-                        "here",
-                    ))
+            val = match p {
+                Proj::Field(f) => match val.field(f) {
+                    Some(x) => x.clone(),
+                    None => {
+                        return Err(Diagnostic::error(
+                            format!(
+                                "the value given here is a {}, which has no field `{f}`",
+                                val.describe()
+                            ),
+                            b.span,
+                            "here",
+                        ))
+                    }
+                },
+                Proj::Index {
+                    index,
+                    dims,
+                    array,
+                    own,
+                } => {
+                    if !val.dims().starts_with(dims) {
+                        let what = if val.dims().is_empty() {
+                            format!("a {}", val.describe())
+                        } else {
+                            format!("an array of size {}", super::array::shape(val.dims()))
+                        };
+                        if *own {
+                            return Err(Diagnostic::error(
+                                format!(
+                                    "`{array}` is an array of size {}, but it is given {what}",
+                                    super::array::shape(dims)
+                                ),
+                                b.span,
+                                "value given here",
+                            ));
+                        }
+                        return Err(Diagnostic::error(
+                            format!(
+                                "`{array}` is an array of size {}, but this modification gives {what}",
+                                super::array::shape(dims)
+                            ),
+                            b.span,
+                            "modification of every element",
+                        )
+                        .with_help(format!(
+                            "give an array of size {} (one value per element), or write `each` before the name to give every element this value",
+                            super::array::shape(dims)
+                        )));
+                    }
+                    let subs: Vec<super::array::Sub> =
+                        index.iter().map(|&i| super::array::Sub::One(i)).collect();
+                    super::array::subscript(&val, &subs)
+                        .map_err(|m| Diagnostic::error(m, b.span, "here"))?
                 }
             };
         }

@@ -13,10 +13,11 @@ use std::rc::Rc;
 
 use crate::ast::{self, BinOp, ClassBody, ClassKind, Element, ImportKind, UnOp};
 use crate::diagnostic::Diagnostic;
-use crate::flat::{Builtin, Expr, Format, FormatKind, MessagePart};
+use crate::flat::{Expr, Format, FormatKind, MessagePart};
 use crate::library::edit_distance;
 use crate::source::Span;
 
+use super::array::{self, Sub};
 use super::instance::{ElemState, NodeKind};
 use super::scope::{Found, FrameId, Scope};
 use super::value::{self as v, Record, Ty, Value};
@@ -53,6 +54,20 @@ pub struct Ctx<'c> {
     pub locals: Option<&'c Locals>,
     /// Nesting of function calls (recursion otherwise).
     pub depth: usize,
+    /// The size of the dimension being subscripted: the value of `end`.
+    pub end: Option<usize>,
+}
+
+impl<'c> Ctx<'c> {
+    /// The same context with other local names.
+    pub fn with_locals<'d>(&self, locals: &'d Locals) -> Ctx<'d> {
+        Ctx {
+            scope: self.scope,
+            locals: Some(locals),
+            depth: self.depth,
+            end: self.end,
+        }
+    }
 }
 
 impl Ctx<'static> {
@@ -61,6 +76,7 @@ impl Ctx<'static> {
             scope,
             locals: None,
             depth: 0,
+            end: None,
         }
     }
 }
@@ -68,10 +84,6 @@ impl Ctx<'static> {
 /// The predefined enumerations of Modelica.
 const ASSERTION_LEVEL: [&str; 2] = ["warning", "error"];
 const STATE_SELECT: [&str; 5] = ["never", "avoid", "default", "prefer", "always"];
-
-pub(crate) fn arrays_not_supported(span: Span) -> Diagnostic {
-    Diagnostic::error("arrays are not supported yet", span, "here")
-}
 
 impl<'a> Flattener<'a> {
     pub fn value(&mut self, e: &'a ast::Expr, ctx: &Ctx<'_>) -> Result<Value, Diagnostic> {
@@ -84,18 +96,13 @@ impl<'a> Flattener<'a> {
             K::Ref(r) => self.reference(r, ctx)?,
             K::Unary { op, operand } => {
                 let a = self.value(operand, ctx)?;
-                let Value::Scalar(x, ty) = a else {
-                    return Err(Diagnostic::error(
-                        format!("`{}` cannot be applied to a {}", unop_text(*op), a.kind()),
+                array::unary(*op, &a).map_err(|_| {
+                    Diagnostic::error(
+                        format!("`{}` cannot be applied to a {}", unop_text(*op), a.describe()),
                         e.span,
                         "here",
-                    ));
-                };
-                match op {
-                    UnOp::Neg => Value::Scalar(v::neg(x), ty),
-                    UnOp::Plus => Value::Scalar(x, ty),
-                    UnOp::Not => Value::Scalar(v::not(x), Ty::Boolean),
-                }
+                    )
+                })?
             }
             K::Binary { op, lhs, rhs } => {
                 let (a, b) = (self.value(lhs, ctx)?, self.value(rhs, ctx)?);
@@ -135,12 +142,43 @@ impl<'a> Flattener<'a> {
                 acc
             }
             K::Call { func, args } => self.call(func, args, e.span, ctx)?,
-            K::Array(_)
-            | K::Range { .. }
-            | K::Matrix(_)
-            | K::End
-            | K::Reduce { .. }
-            | K::Comprehension { .. } => return Err(arrays_not_supported(e.span)),
+            K::Array(items) => {
+                let mut vals = Vec::with_capacity(items.len());
+                for x in items {
+                    vals.push(self.value(x, ctx)?);
+                }
+                array::stack(vals).map_err(|m| Diagnostic::error(m, e.span, "here"))?
+            }
+            K::Matrix(rows) => {
+                let mut rs = Vec::with_capacity(rows.len());
+                for row in rows {
+                    let mut r = Vec::with_capacity(row.len());
+                    for x in row {
+                        r.push(self.value(x, ctx)?);
+                    }
+                    rs.push(r);
+                }
+                array::matrix_literal(rs).map_err(|m| Diagnostic::error(m, e.span, "here"))?
+            }
+            K::Range { start, step, stop } => {
+                self.range(start, step.as_deref(), stop, e.span, ctx)?
+            }
+            K::End => match ctx.end {
+                Some(n) => Value::num(n as f64, Ty::Integer),
+                None => {
+                    return Err(Diagnostic::error(
+                        "`end` is allowed only in a subscript",
+                        e.span,
+                        "here",
+                    ))
+                }
+            },
+            K::Reduce {
+                func,
+                body,
+                indices,
+            } => self.reduction(func, body, indices, e.span, ctx)?,
+            K::Comprehension { body, indices } => self.comprehension(body, indices, ctx)?,
             K::Tuple(_) => {
                 return Err(Diagnostic::error(
                     "a list of outputs `(a, b)` is allowed only on the left of an equation or an assignment",
@@ -181,67 +219,293 @@ impl<'a> Flattener<'a> {
         b: Value,
         span: Span,
     ) -> Result<Value, Diagnostic> {
-        let op = op.scalar();
-        match (a, b) {
-            (Value::Text(mut x), Value::Text(y)) if op == BinOp::Add => {
-                x.extend(y);
-                Ok(Value::Text(x))
-            }
-            (Value::Scalar(x, tx), Value::Scalar(y, ty)) => {
-                let t = if op.is_relation() || matches!(op, BinOp::And | BinOp::Or) {
-                    Ty::Boolean
-                } else if matches!(op, BinOp::Add | BinOp::Sub | BinOp::Mul)
-                    && tx == Ty::Integer
-                    && ty == Ty::Integer
-                {
-                    Ty::Integer
-                } else {
-                    Ty::Real
-                };
-                Ok(Value::Scalar(v::binary(op, x, y), t))
-            }
-            (a, b) => Err(Diagnostic::error(
-                format!(
-                    "`{}` cannot be applied to a {} and a {}",
-                    op.symbol(),
-                    a.kind(),
-                    b.kind()
-                ),
-                span,
-                "here",
-            )),
-        }
+        array::binary(op, &a, &b).map_err(|m| Diagnostic::error(m, span, "here"))
     }
 
     fn reference(&mut self, r: &'a ast::ComponentRef, ctx: &Ctx<'_>) -> Result<Value, Diagnostic> {
-        if r.parts.iter().any(|p| !p.subscripts.is_empty()) {
-            return Err(arrays_not_supported(r.span));
-        }
         let head = r.parts[0].name.name.as_str();
         if !r.global {
             if let Some(locals) = ctx.locals {
                 if let Some(val) = locals.get(head) {
-                    return project_fields(val.clone(), &r.parts[1..], r);
+                    let val = val.clone();
+                    return self.project(val, r, 0, ctx);
                 }
             }
             if let Some(node) = ctx.scope.node {
-                if let Some(val) = self.find_component(node, r)? {
+                if let Some(val) = self.find_component(node, r, ctx)? {
                     return Ok(val);
                 }
             }
-            if r.parts.len() == 1 && head == "time" {
+            if r.parts.len() == 1 && head == "time" && r.parts[0].subscripts.is_empty() {
                 return Ok(Value::real(Expr::Time));
             }
         }
+        let last = r.parts.len() - 1;
         if let Some(val) = self.class_member(ctx.scope.frame, r)? {
-            return Ok(val);
+            return self.subscripted(val, r, last, ctx);
         }
         if !r.global && r.parts.len() == 1 {
             if let Some(val) = self.lexical_constant(ctx.scope.frame, head, r.span)? {
-                return Ok(val);
+                return self.subscripted(val, r, 0, ctx);
             }
         }
         Err(self.unknown_name(r, ctx))
+    }
+
+    /// The subscripts of part `i` of `r` applied to `val`.
+    fn subscripted(
+        &mut self,
+        val: Value,
+        r: &'a ast::ComponentRef,
+        i: usize,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let p = &r.parts[i];
+        if p.subscripts.is_empty() {
+            return Ok(val);
+        }
+        let Value::Array(arr) = &val else {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is a {}, not an array: it cannot be subscripted",
+                    part_text(r, i),
+                    val.describe()
+                ),
+                p.name.span,
+                "subscripted here",
+            ));
+        };
+        let arr = arr.clone();
+        let subs = self.subscripts(&p.subscripts, &arr.dims, ctx, r, i)?;
+        self.pick(&arr.dims, &subs, r.span, &mut |_, flat| {
+            Ok(arr.elems[flat].clone())
+        })
+    }
+
+    /// Part `i` of `r` (its subscripts, then the fields after it) of a
+    /// local value.
+    fn project(
+        &mut self,
+        val: Value,
+        r: &'a ast::ComponentRef,
+        i: usize,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let mut val = self.subscripted(val, r, i, ctx)?;
+        if let Some(next) = r.parts.get(i + 1) {
+            val = field_of(&val, &next.name.name).ok_or_else(|| {
+                Diagnostic::error(
+                    format!("`{}` has no field `{}`", part_text(r, i), next.name.name),
+                    next.name.span,
+                    "unknown field",
+                )
+            })?;
+            return self.project(val, r, i + 1, ctx);
+        }
+        Ok(val)
+    }
+
+    /// The subscripts of part `i` of `r`, into an array of size `dims`.
+    pub fn subscripts(
+        &mut self,
+        subs: &'a [ast::Subscript],
+        dims: &[usize],
+        ctx: &Ctx<'_>,
+        r: &ast::ComponentRef,
+        i: usize,
+    ) -> Result<Vec<SubValue>, Diagnostic> {
+        if subs.len() > dims.len() {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` has {} dimension(s) {}, {} subscript(s) given",
+                    part_text(r, i),
+                    dims.len(),
+                    array::shape(dims),
+                    subs.len()
+                ),
+                r.parts[i].name.span,
+                "here",
+            ));
+        }
+        let mut out = Vec::with_capacity(subs.len());
+        for (k, s) in subs.iter().enumerate() {
+            let e = match s {
+                ast::Subscript::All(_) => {
+                    out.push(SubValue::Known(Sub::All));
+                    continue;
+                }
+                ast::Subscript::Expr(e) => e,
+            };
+            let n = dims[k];
+            let inner = Ctx {
+                end: Some(n),
+                ..*ctx
+            };
+            let val = self.value(e, &inner)?;
+            let what = part_text(r, i);
+            let range_error = |x: f64| {
+                Diagnostic::error(
+                    format!(
+                        "the index {x} of `{what}` is out of range: dimension {} has size {n}",
+                        k + 1
+                    ),
+                    e.span,
+                    "index out of range",
+                )
+            };
+            match val {
+                Value::Scalar(x, _) => {
+                    let known = match v::constant(&x) {
+                        Some(c) => Some(c),
+                        None if self.is_parameter_expr(&x) => {
+                            Some(self.eval_expr(&x, e.span, "a subscript")?)
+                        }
+                        None => None,
+                    };
+                    match known {
+                        Some(c) => {
+                            if c.fract() != 0.0 || c < 1.0 || c > n as f64 {
+                                return Err(range_error(c));
+                            }
+                            out.push(SubValue::Known(Sub::One(c as usize - 1)));
+                        }
+                        None => out.push(SubValue::Dynamic(x, e.span)),
+                    }
+                }
+                Value::Array(a) if a.dims.len() == 1 => {
+                    let mut idx = Vec::with_capacity(a.elems.len());
+                    for el in &a.elems {
+                        let c = match el.scalar() {
+                            Some(x) => match v::constant(x) {
+                                Some(c) => c,
+                                None if self.is_parameter_expr(x) => {
+                                    let x = x.clone();
+                                    self.eval_expr(&x, e.span, "a subscript")?
+                                }
+                                None => {
+                                    return Err(Diagnostic::error(
+                                        "the indices of a vector subscript must be known when the model is translated",
+                                        e.span,
+                                        "here",
+                                    ))
+                                }
+                            },
+                            None => {
+                                return Err(Diagnostic::error(
+                                    "a subscript must be an Integer or a vector of Integers",
+                                    e.span,
+                                    "here",
+                                ))
+                            }
+                        };
+                        if c.fract() != 0.0 || c < 1.0 || c > n as f64 {
+                            return Err(range_error(c));
+                        }
+                        idx.push(c as usize - 1);
+                    }
+                    out.push(SubValue::Known(Sub::Many(idx)));
+                }
+                other => {
+                    return Err(Diagnostic::error(
+                        format!(
+                            "a subscript must be an Integer or a vector of Integers, not a {}",
+                            other.describe()
+                        ),
+                        e.span,
+                        "here",
+                    ))
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The elements `subs` selects from an array of size `dims`, each got
+    /// by `get` from its flat position, shaped as the selection. An index
+    /// known only at run time chooses among the candidates with
+    /// if-expressions, and is checked to be in range.
+    pub fn pick(
+        &mut self,
+        dims: &[usize],
+        subs: &[SubValue],
+        span: Span,
+        get: &mut dyn FnMut(&mut Self, usize) -> Result<Value, Diagnostic>,
+    ) -> Result<Value, Diagnostic> {
+        if let Some(k) = subs.iter().position(|s| matches!(s, SubValue::Dynamic(..))) {
+            let SubValue::Dynamic(x, xspan) = &subs[k] else {
+                unreachable!("position found a dynamic subscript")
+            };
+            let (x, xspan) = (x.clone(), *xspan);
+            let n = dims[k];
+            if n == 0 {
+                return Err(Diagnostic::error(
+                    "an index into an empty dimension",
+                    xspan,
+                    "here",
+                ));
+            }
+            let mut cands = Vec::with_capacity(n);
+            for i in 0..n {
+                let mut s = subs.to_vec();
+                s[k] = SubValue::Known(Sub::One(i));
+                cands.push(self.pick(dims, &s, span, get)?);
+            }
+            let mut acc = cands.pop().unwrap_or(Value::Unassigned);
+            for (i, c) in cands.into_iter().enumerate().rev() {
+                let cond = v::binary(BinOp::Eq, x.clone(), Expr::Num((i + 1) as f64));
+                acc = v::select_value(&cond, c, acc)
+                    .map_err(|m| Diagnostic::error(m, span, "here"))?;
+            }
+            self.index_check(&x, n, xspan);
+            return Ok(acc);
+        }
+        let known: Vec<Sub> = subs
+            .iter()
+            .map(|s| match s {
+                SubValue::Known(k) => k.clone(),
+                SubValue::Dynamic(..) => Sub::All,
+            })
+            .collect();
+        let (out_dims, flats) =
+            array::select(dims, &known).map_err(|m| Diagnostic::error(m, span, "here"))?;
+        let mut vals = Vec::with_capacity(flats.len());
+        for f in flats {
+            vals.push(get(self, f)?);
+        }
+        array::assemble(out_dims, vals).map_err(|m| Diagnostic::error(m, span, "here"))
+    }
+
+    /// A run-time check that index `x` lies in `1:n`.
+    fn index_check(&mut self, x: &Expr, n: usize, span: Span) {
+        let cond = v::and(
+            v::binary(BinOp::Ge, x.clone(), Expr::Num(1.0)),
+            v::binary(BinOp::Le, x.clone(), Expr::Num(n as f64)),
+        );
+        let condition = Expr::Builtin(crate::flat::Builtin::NoEvent, vec![cond]);
+        let location = self.lib.sources.location(span);
+        self.asserts.push(crate::flat::Assert {
+            condition,
+            message: vec![
+                MessagePart::Text("the index ".into()),
+                MessagePart::Value(
+                    x.clone(),
+                    Format {
+                        kind: FormatKind::Integer,
+                        min_length: 0,
+                        left_justified: true,
+                    },
+                ),
+                MessagePart::Text(format!(" is out of range 1:{n}")),
+            ],
+            level: crate::flat::AssertLevel::Error,
+            kind: crate::flat::CheckKind::Assert,
+            origin: crate::flat::Origin {
+                kind: crate::flat::OriginKind::Equation,
+                component: String::new(),
+                span,
+            },
+            location,
+        });
     }
 
     /// A component reached from instance `node` by `r`, if `r`'s first
@@ -250,66 +514,129 @@ impl<'a> Flattener<'a> {
         &mut self,
         node: NodeId,
         r: &'a ast::ComponentRef,
+        ctx: &Ctx<'_>,
     ) -> Result<Option<Value>, Diagnostic> {
-        let mut cur = node;
-        for (i, p) in r.parts.iter().enumerate() {
-            let name = p.name.name.as_str();
-            let Some((state, protected)) = self.elem_state(cur, name) else {
-                if i == 0 {
-                    return Ok(None);
-                }
-                let head = r.parts[..i]
-                    .iter()
-                    .map(|p| p.name.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(".");
-                return Err(Diagnostic::error(
-                    format!("`{}` is not a variable of `{head}`", r.dotted()),
-                    r.span,
-                    "unknown variable",
-                ));
-            };
-            if protected && i > 0 {
-                return Err(Diagnostic::error(
-                    format!(
-                        "`{}` is protected: it cannot be read from outside its component",
-                        r.dotted()
-                    ),
-                    p.name.span,
-                    "protected element",
-                )
-                .with_help("only public elements of a component can be used from outside it"));
-            }
-            if state == ElemState::Disabled {
-                return Err(Diagnostic::error(
-                    format!(
-                        "`{name}` is a conditional component whose condition is false: it exists only in connect equations"
-                    ),
-                    p.name.span,
-                    "disabled component",
-                ));
-            }
-            match self.child(cur, name) {
-                Some(n) => cur = n,
-                // (reported where the element failed)
-                None => return Ok(Some(Value::real(Expr::Num(f64::NAN)))),
-            }
-            if i + 1 < r.parts.len() && matches!(self.nodes[cur].kind, NodeKind::Scalar(_)) {
-                return Err(Diagnostic::error(
-                    format!(
-                        "`{}` is not a variable: `{name}` has no elements",
-                        r.dotted()
-                    ),
-                    r.span,
-                    "unknown variable",
-                ));
-            }
+        if self.elem_state(node, &r.parts[0].name.name).is_none() {
+            return Ok(None);
         }
-        self.node_value(cur, r.span).map(Some)
+        self.walk(node, r, 0, ctx).map(Some)
     }
 
-    /// The value of an instance node: a scalar variable or a record.
+    /// Part `i` of `r`, an element of instance `cur`, and the parts after.
+    fn walk(
+        &mut self,
+        cur: NodeId,
+        r: &'a ast::ComponentRef,
+        i: usize,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let p = &r.parts[i];
+        let name = p.name.name.as_str();
+        if matches!(self.nodes[cur].kind, NodeKind::Scalar(_)) {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is not a variable: `{}` has no elements",
+                    r.dotted(),
+                    part_text(r, i - 1)
+                ),
+                r.span,
+                "unknown variable",
+            ));
+        }
+        let Some((state, protected)) = self.elem_state(cur, name) else {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is not a variable of `{}`",
+                    r.dotted(),
+                    part_text(r, i.saturating_sub(1))
+                ),
+                r.span,
+                "unknown variable",
+            ));
+        };
+        if protected && i > 0 {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is protected: it cannot be read from outside its component",
+                    r.dotted()
+                ),
+                p.name.span,
+                "protected element",
+            )
+            .with_help("only public elements of a component can be used from outside it"));
+        }
+        if state == ElemState::Disabled {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{name}` is a conditional component whose condition is false: it exists only in connect equations"
+                ),
+                p.name.span,
+                "disabled component",
+            ));
+        }
+        let Some(c) = self.child(cur, name) else {
+            // (reported where the element failed)
+            return Ok(Value::real(Expr::Num(f64::NAN)));
+        };
+        self.walk_node(c, r, i, ctx)
+    }
+
+    /// Node `c`, named by part `i` of `r`: its subscripts, then the parts
+    /// after it.
+    fn walk_node(
+        &mut self,
+        c: NodeId,
+        r: &'a ast::ComponentRef,
+        i: usize,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let p = &r.parts[i];
+        if let NodeKind::Array { dims, elems } = &self.nodes[c].kind {
+            let (dims, elems) = (dims.clone(), elems.clone());
+            let subs = self.subscripts(&p.subscripts, &dims, ctx, r, i)?;
+            return self.pick(&dims, &subs, r.span, &mut |f, flat| {
+                f.after(elems[flat], r, i, ctx)
+            });
+        }
+        if !p.subscripts.is_empty() {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is not an array: it cannot be subscripted",
+                    part_text(r, i)
+                ),
+                p.name.span,
+                "subscripted here",
+            ));
+        }
+        self.after(c, r, i, ctx)
+    }
+
+    /// The parts of `r` after part `i`, from node `n`.
+    fn after(
+        &mut self,
+        n: NodeId,
+        r: &'a ast::ComponentRef,
+        i: usize,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        if i + 1 < r.parts.len() {
+            self.walk(n, r, i + 1, ctx)
+        } else {
+            self.node_value(n, r.span)
+        }
+    }
+
+    /// The value of an instance node: a scalar variable, a record, or an
+    /// array of them.
     pub fn node_value(&mut self, node: NodeId, span: Span) -> Result<Value, Diagnostic> {
+        if let NodeKind::Array { dims, elems } = &self.nodes[node].kind {
+            let (dims, elems) = (dims.clone(), elems.clone());
+            let mut vals = Vec::with_capacity(elems.len());
+            for e in elems {
+                vals.push(self.node_value(e, span)?);
+            }
+            return array::assemble(dims, vals).map_err(|m| Diagnostic::error(m, span, "here"));
+        }
         match &self.nodes[node].kind {
             NodeKind::Scalar(var) => {
                 let var = *var;
@@ -338,6 +665,7 @@ impl<'a> Flattener<'a> {
                 }
                 Ok(Value::Record(Rc::new(Record { class, fields })))
             }
+            NodeKind::Array { .. } => unreachable!("arrays are handled above"),
         }
     }
 
@@ -573,465 +901,37 @@ impl<'a> Flattener<'a> {
         }
         self.builtin_call(&name, func.span, args, span, ctx)
     }
+}
 
-    fn builtin_call(
-        &mut self,
-        name: &str,
-        name_span: Span,
-        args: &'a [ast::Arg],
-        span: Span,
-        ctx: &Ctx<'_>,
-    ) -> Result<Value, Diagnostic> {
-        match name {
-            "der" => {
-                let [ast::Arg::Positional(a)] = args else {
-                    return Err(Diagnostic::error("`der` takes one argument", span, "here"));
-                };
-                let (x, _) = self.scalar_value(a, ctx)?;
-                return match x {
-                    Expr::Var(var) => Ok(Value::real(Expr::Der(var))),
-                    other => {
-                        let d = self
-                            .time_derivative(&other)
-                            .map_err(|m| Diagnostic::error(m, a.span, "in this `der`"))?;
-                        d.visit(&mut |s| {
-                            if let Expr::Der(v) = s {
-                                self.chain_rule.push((*v, span));
-                            }
-                        });
-                        Ok(Value::real(d))
-                    }
-                };
-            }
-            "String" => return self.string_call(args, span, ctx),
-            // `pure(f(x))` calls an impure function as if it were pure
-            "pure" => {
-                let [ast::Arg::Positional(a)] = args else {
-                    return Err(Diagnostic::error("`pure` takes one argument", span, "here"));
-                };
-                return self.value(a, ctx);
-            }
-            "Integer" => {
-                let [ast::Arg::Positional(a)] = args else {
-                    return Err(Diagnostic::error(
-                        "`Integer` takes one argument",
-                        span,
-                        "here",
-                    ));
-                };
-                let (x, _) = self.scalar_value(a, ctx)?;
-                return Ok(Value::Scalar(x, Ty::Integer));
-            }
-            "homotopy" => {
-                // At least the actual expression, as the specification allows.
-                let mut actual = None;
-                for (k, a) in args.iter().enumerate() {
-                    match a {
-                        ast::Arg::Positional(e) if k == 0 => actual = Some(e),
-                        ast::Arg::Named(n, e) if n.name == "actual" => actual = Some(e),
-                        ast::Arg::Positional(_) => {}
-                        ast::Arg::Named(n, _) if n.name == "simplified" => {}
-                        ast::Arg::Named(n, _) => {
-                            return Err(Diagnostic::error(
-                                format!("`homotopy` has no argument `{}`", n.name),
-                                n.span,
-                                "here",
-                            ))
-                        }
-                    }
-                }
-                let Some(e) = actual else {
-                    return Err(Diagnostic::error(
-                        "`homotopy(actual, simplified)` needs the actual expression",
-                        span,
-                        "here",
-                    ));
-                };
-                return self.value(e, ctx);
-            }
-            "initial"
-            | "terminal"
-            | "pre"
-            | "edge"
-            | "change"
-            | "sample"
-            | "reinit"
-            | "terminate"
-            | "delay"
-            | "floor"
-            | "ceil"
-            | "integer"
-            | "div"
-            | "mod"
-            | "rem"
-            | "semiLinear"
-            | "spatialDistribution"
-            | "cardinality"
-            | "inStream"
-            | "actualStream"
-            | "getInstanceName" => {
-                return Err(Diagnostic::error(
-                    format!("the built-in function `{name}` is not supported yet"),
-                    name_span,
-                    "not supported yet",
-                ))
-            }
-            "size" | "ndims" | "sum" | "product" | "ones" | "zeros" | "fill" | "identity"
-            | "diagonal" | "linspace" | "cat" | "vector" | "scalar" | "matrix" | "cross"
-            | "skew" | "transpose" | "outerProduct" | "symmetric" => {
-                return Err(Diagnostic::error(
-                    format!("`{name}`: arrays are not supported yet"),
-                    name_span,
-                    "not supported yet",
-                ))
-            }
-            "assert" => {
-                return Err(Diagnostic::error(
-                    "`assert` is an equation or a statement, not an expression",
-                    span,
-                    "here",
-                ))
-            }
-            _ => {}
-        }
-        let Some(b) = Builtin::from_name(name) else {
-            return Err(Diagnostic::error(
-                format!("unknown function `{name}`"),
-                name_span,
-                "not a built-in or a function of the library",
-            ));
-        };
-        let mut xs = Vec::new();
-        let mut ty = Ty::Real;
-        for (k, a) in args.iter().enumerate() {
-            match a {
-                ast::Arg::Positional(e) => {
-                    let (x, t) = self.scalar_value(e, ctx)?;
-                    // (min and max of two integers are integers)
-                    if k == 0 || t != ty {
-                        ty = if k == 0 { t } else { Ty::Real };
-                    }
-                    xs.push(x);
-                }
-                ast::Arg::Named(n, _) => {
-                    return Err(Diagnostic::error(
-                        format!("`{name}` takes no named argument `{}`", n.name),
-                        n.span,
-                        "here",
-                    ))
-                }
-            }
-        }
-        if xs.len() != b.arity() {
-            return Err(Diagnostic::error(
-                format!(
-                    "`{name}` takes {} argument(s), {} given",
-                    b.arity(),
-                    xs.len()
-                ),
-                span,
-                "here",
-            ));
-        }
-        let ty = match b {
-            Builtin::Abs | Builtin::Min | Builtin::Max | Builtin::NoEvent => ty,
-            Builtin::Smooth => {
-                let x = xs.remove(1);
-                return Ok(Value::Scalar(
-                    Expr::Builtin(b, vec![xs.remove(0), x]),
-                    Ty::Real,
-                ));
-            }
-            Builtin::Sign => Ty::Integer,
-            _ => Ty::Real,
-        };
-        if let (Some(c), 1) = (xs.first().and_then(v::constant), xs.len()) {
-            if !matches!(b, Builtin::NoEvent | Builtin::Smooth) {
-                return Ok(Value::Scalar(Expr::Num(crate::ir::eval_f1(b, c)), ty));
-            }
-        }
-        Ok(Value::Scalar(Expr::Builtin(b, xs), ty))
-    }
+/// A subscript evaluated: known now, or an Integer expression known only
+/// at run time.
+#[derive(Debug, Clone)]
+pub enum SubValue {
+    Known(Sub),
+    Dynamic(Expr, Span),
+}
 
-    /// `String(x, significantDigits = 6, minimumLength = 0, leftJustified =
-    /// true)`, `String(x, format = "…")`, `String(b)`, `String(e)`.
-    fn string_call(
-        &mut self,
-        args: &'a [ast::Arg],
-        span: Span,
-        ctx: &Ctx<'_>,
-    ) -> Result<Value, Diagnostic> {
-        let mut value = None;
-        let mut digits = 6usize;
-        let mut min_length = 0usize;
-        let mut left = true;
-        let mut printf = None;
-        let mut positional = 0;
-        for a in args {
-            let (key, e) = match a {
-                ast::Arg::Positional(e) => {
-                    positional += 1;
-                    let key = match positional {
-                        1 => "x",
-                        // `String(r, 6, 0, true)`: the options in order
-                        2 => "significantDigits",
-                        3 => "minimumLength",
-                        4 => "leftJustified",
-                        _ => {
-                            return Err(Diagnostic::error(
-                                "`String` takes at most four arguments",
-                                e.span,
-                                "extra argument",
-                            ))
-                        }
-                    };
-                    (key, e)
-                }
-                ast::Arg::Named(n, e) => (n.name.as_str(), e),
-            };
-            match key {
-                "x" | "r" | "i" | "b" | "e" => value = Some(self.value(e, ctx)?),
-                "significantDigits" | "minimumLength" => {
-                    let (x, _) = self.scalar_value(e, ctx)?;
-                    let n = self.eval_expr(&x, e.span, "the option of `String`")?;
-                    if !(n >= 0.0 && n.fract() == 0.0) {
-                        return Err(Diagnostic::error(
-                            format!("`{key}` must be a non-negative integer, got {n}"),
-                            e.span,
-                            "here",
-                        ));
-                    }
-                    if key == "minimumLength" {
-                        min_length = n as usize;
-                    } else {
-                        digits = n as usize;
-                    }
-                }
-                "leftJustified" => {
-                    let (x, _) = self.scalar_value(e, ctx)?;
-                    left = self.eval_expr(&x, e.span, "the option of `String`")? != 0.0;
-                }
-                "format" => match self.value(e, ctx)? {
-                    Value::Text(parts) => {
-                        let mut text = String::new();
-                        for p in parts {
-                            match p {
-                                MessagePart::Text(t) => text.push_str(&t),
-                                MessagePart::Value(..) => {
-                                    return Err(Diagnostic::error(
-                                        "the format of `String` must be a literal string",
-                                        e.span,
-                                        "here",
-                                    ))
-                                }
-                            }
-                        }
-                        printf = Some(text);
-                    }
-                    other => {
-                        return Err(Diagnostic::error(
-                            format!(
-                                "the format of `String` must be a string, not a {}",
-                                other.kind()
-                            ),
-                            e.span,
-                            "here",
-                        ))
-                    }
-                },
-                other => {
-                    return Err(Diagnostic::error(
-                        format!("`String` has no argument `{other}`"),
-                        e.span,
-                        "here",
-                    ))
-                }
-            }
-        }
-        let Some(value) = value else {
-            return Err(Diagnostic::error("`String` needs a value", span, "here"));
-        };
-        let (x, ty) = match value {
-            Value::Scalar(x, t) => (x, t),
-            Value::Text(t) => return Ok(Value::Text(t)),
-            other => {
-                return Err(Diagnostic::error(
-                    format!("`String` of a {} is not supported", other.kind()),
-                    span,
-                    "here",
-                ))
-            }
-        };
-        let kind = match (printf, ty) {
-            (Some(p), _) => FormatKind::Printf(p),
-            (None, Ty::Integer) => FormatKind::Integer,
-            (None, Ty::Boolean) => FormatKind::Boolean,
-            (None, Ty::Enum(k)) => FormatKind::Enum(k),
-            (None, _) => FormatKind::Real {
-                significant_digits: digits,
-            },
-        };
-        Ok(Value::Text(vec![MessagePart::Value(
-            x,
-            Format {
-                kind,
-                min_length,
-                left_justified: left,
-            },
-        )]))
-    }
+/// `a.b[…].c`, the parts of `r` up to part `i`, for messages.
+fn part_text(r: &ast::ComponentRef, i: usize) -> String {
+    r.parts[..=i.min(r.parts.len() - 1)]
+        .iter()
+        .map(|p| p.name.name.as_str())
+        .collect::<Vec<_>>()
+        .join(".")
+}
 
-    /// `d/dt` of an expression of variables, parameters and time, by the
-    /// chain rule: `der(m*v) = m*der(v)` for a parameter `m`.
-    pub fn time_derivative(&self, e: &Expr) -> Result<Expr, String> {
-        use crate::flat::Variability as Vb;
-        let d = |x: &Expr| self.time_derivative(x);
-        Ok(match e {
-            Expr::Num(_) | Expr::Bool(_) | Expr::Str(_) => Expr::Num(0.0),
-            Expr::Time => Expr::Num(1.0),
-            Expr::Var(var) => match self.vars[*var].variability {
-                Vb::Constant | Vb::Parameter => Expr::Num(0.0),
-                _ => Expr::Der(*var),
-            },
-            Expr::Der(var) => {
-                return Err(format!(
-                    "`der(der({}))`: derivatives of a higher order are not supported yet",
-                    self.vars[*var].name
-                ))
+/// Field `name` of a record, or of every record of an array.
+fn field_of(val: &Value, name: &str) -> Option<Value> {
+    match val {
+        Value::Record(_) => val.field(name).cloned(),
+        Value::Array(a) => {
+            let mut vals = Vec::with_capacity(a.elems.len());
+            for e in &a.elems {
+                vals.push(field_of(e, name)?);
             }
-            Expr::Unary(UnOp::Neg, a) => v::neg(d(a)?),
-            Expr::Unary(UnOp::Plus, a) => d(a)?,
-            Expr::Unary(UnOp::Not, _) => Expr::Num(0.0),
-            Expr::Binary(op, a, b) => {
-                let (da, db) = (d(a)?, d(b)?);
-                let (a, b) = ((**a).clone(), (**b).clone());
-                match op.scalar() {
-                    BinOp::Add => v::binary(BinOp::Add, da, db),
-                    BinOp::Sub => v::binary(BinOp::Sub, da, db),
-                    BinOp::Mul => v::binary(
-                        BinOp::Add,
-                        v::binary(BinOp::Mul, da, b.clone()),
-                        v::binary(BinOp::Mul, a, db),
-                    ),
-                    BinOp::Div => {
-                        // (da*b - a*db) / b^2
-                        let num = v::binary(
-                            BinOp::Sub,
-                            v::binary(BinOp::Mul, da, b.clone()),
-                            v::binary(BinOp::Mul, a, db),
-                        );
-                        v::binary(BinOp::Div, num, v::binary(BinOp::Mul, b.clone(), b))
-                    }
-                    BinOp::Pow => {
-                        if v::constant(&db) == Some(0.0) {
-                            // b * a^(b-1) * da
-                            let bm1 = v::binary(BinOp::Sub, b.clone(), Expr::Num(1.0));
-                            v::binary(
-                                BinOp::Mul,
-                                v::binary(BinOp::Mul, b, v::binary(BinOp::Pow, a, bm1)),
-                                da,
-                            )
-                        } else {
-                            // a^b * (db*log(a) + b*da/a)
-                            let ln = Expr::Builtin(Builtin::Log, vec![a.clone()]);
-                            let inner = v::binary(
-                                BinOp::Add,
-                                v::binary(BinOp::Mul, db, ln),
-                                v::binary(
-                                    BinOp::Div,
-                                    v::binary(BinOp::Mul, b.clone(), da),
-                                    a.clone(),
-                                ),
-                            );
-                            v::binary(BinOp::Mul, v::binary(BinOp::Pow, a, b), inner)
-                        }
-                    }
-                    _ => Expr::Num(0.0),
-                }
-            }
-            Expr::If(branches, other) => {
-                let mut bs = Vec::new();
-                for (c, x) in branches {
-                    bs.push((c.clone(), d(x)?));
-                }
-                Expr::If(bs, Box::new(d(other)?))
-            }
-            Expr::Builtin(b, args) => {
-                let b = *b;
-                let x = &args[0];
-                let dx = d(x)?;
-                let f = |b: Builtin, a: &Expr| Expr::Builtin(b, vec![a.clone()]);
-                let mul = |a: Expr, b: Expr| v::binary(BinOp::Mul, a, b);
-                let div = |a: Expr, b: Expr| v::binary(BinOp::Div, a, b);
-                match b {
-                    Builtin::NoEvent => Expr::Builtin(Builtin::NoEvent, vec![dx]),
-                    Builtin::Smooth => {
-                        let inner = d(&args[1])?;
-                        let n = v::binary(BinOp::Sub, args[0].clone(), Expr::Num(1.0));
-                        Expr::Builtin(Builtin::Smooth, vec![n, inner])
-                    }
-                    Builtin::Abs => mul(f(Builtin::Sign, x), dx),
-                    Builtin::Sign => Expr::Num(0.0),
-                    Builtin::Sqrt => div(dx, mul(Expr::Num(2.0), f(Builtin::Sqrt, x))),
-                    Builtin::Exp => mul(f(Builtin::Exp, x), dx),
-                    Builtin::Log => div(dx, x.clone()),
-                    Builtin::Log10 => div(dx, mul(x.clone(), Expr::Num(std::f64::consts::LN_10))),
-                    Builtin::Sin => mul(f(Builtin::Cos, x), dx),
-                    Builtin::Cos => v::neg(mul(f(Builtin::Sin, x), dx)),
-                    Builtin::Tan => {
-                        let c = f(Builtin::Cos, x);
-                        div(dx, mul(c.clone(), c))
-                    }
-                    Builtin::Asin | Builtin::Acos => {
-                        let s = f(
-                            Builtin::Sqrt,
-                            &v::binary(BinOp::Sub, Expr::Num(1.0), mul(x.clone(), x.clone())),
-                        );
-                        let q = div(dx, s);
-                        if b == Builtin::Asin {
-                            q
-                        } else {
-                            v::neg(q)
-                        }
-                    }
-                    Builtin::Atan => div(
-                        dx,
-                        v::binary(BinOp::Add, Expr::Num(1.0), mul(x.clone(), x.clone())),
-                    ),
-                    Builtin::Sinh => mul(f(Builtin::Cosh, x), dx),
-                    Builtin::Cosh => mul(f(Builtin::Sinh, x), dx),
-                    Builtin::Tanh => {
-                        let t = f(Builtin::Tanh, x);
-                        mul(v::binary(BinOp::Sub, Expr::Num(1.0), mul(t.clone(), t)), dx)
-                    }
-                    Builtin::Min | Builtin::Max => {
-                        let y = &args[1];
-                        let dy = d(y)?;
-                        let op = if b == Builtin::Min {
-                            BinOp::Lt
-                        } else {
-                            BinOp::Gt
-                        };
-                        Expr::If(
-                            vec![(Expr::bin(op, x.clone(), y.clone()), dx)],
-                            Box::new(dy),
-                        )
-                    }
-                    Builtin::Atan2 => {
-                        // d atan2(y, x) = (x dy - y dx) / (x^2 + y^2), args (y, x)
-                        let (yy, xx) = (&args[0], &args[1]);
-                        let (dy, dxx) = (dx, d(xx)?);
-                        let num = v::binary(BinOp::Sub, mul(xx.clone(), dy), mul(yy.clone(), dxx));
-                        let den = v::binary(
-                            BinOp::Add,
-                            mul(xx.clone(), xx.clone()),
-                            mul(yy.clone(), yy.clone()),
-                        );
-                        div(num, den)
-                    }
-                }
-            }
-        })
+            array::assemble(a.dims.clone(), vals).ok()
+        }
+        _ => None,
     }
 }
 
@@ -1041,27 +941,6 @@ fn unop_text(op: UnOp) -> &'static str {
         UnOp::Plus => "+",
         UnOp::Not => "not",
     }
-}
-
-/// `r.a.b` of a local value: the fields of records.
-fn project_fields(
-    mut val: Value,
-    rest: &[ast::RefPart],
-    r: &ast::ComponentRef,
-) -> Result<Value, Diagnostic> {
-    for p in rest {
-        val = match val.field(&p.name.name) {
-            Some(f) => f.clone(),
-            None => {
-                return Err(Diagnostic::error(
-                    format!("`{}` has no field `{}`", r.dotted(), p.name.name),
-                    p.name.span,
-                    "unknown field",
-                ))
-            }
-        };
-    }
-    Ok(val)
 }
 
 /// Whether class `class` declares a constant or parameter `name` itself.

@@ -18,9 +18,10 @@ use crate::flat::{AssertLevel, CheckKind, Expr, MessagePart, Origin, OriginKind}
 use crate::library::ClassId;
 use crate::source::Span;
 
-use super::expr::{Ctx, Locals};
+use super::array::Sub;
+use super::expr::{Ctx, Locals, SubValue};
 use super::scope::{Found, FrameId, Scope};
-use super::value::{self as v, Record, Ty, Value};
+use super::value::{self as v, Record, Value};
 use super::Flattener;
 
 /// Most iterations of one loop while inlining.
@@ -246,6 +247,72 @@ impl<'a> Flattener<'a> {
             }
         }
         let fctx_depth = ctx.depth + 1;
+        // A function of scalars called with arrays applies element by
+        // element (§12.4.6).
+        let vectorized: Vec<String> = body
+            .inputs
+            .iter()
+            .filter(|i| i.decl.dims.is_empty() && i.clause.dims.is_empty())
+            .map(|i| i.decl.name.name.clone())
+            .filter(|n| matches!(env.get(n), Some(Value::Array(_))))
+            .collect();
+        if let Some(first) = vectorized.first() {
+            let dims = env
+                .get(first)
+                .map(|x| x.dims().to_vec())
+                .unwrap_or_default();
+            for n in &vectorized {
+                let d = env.get(n).map(|x| x.dims().to_vec()).unwrap_or_default();
+                if d != dims {
+                    return Err(Diagnostic::error(
+                        format!(
+                            "`{fname}` applied element-wise to arrays of sizes {} and {}",
+                            super::array::shape(&dims),
+                            super::array::shape(&d)
+                        ),
+                        span,
+                        "in this call",
+                    ));
+                }
+            }
+            let count: usize = dims.iter().product();
+            let mut per_output: Vec<Vec<Value>> = vec![Vec::new(); body.outputs.len()];
+            for k in 0..count {
+                let mut e = env.clone();
+                for n in &vectorized {
+                    if let Some(Value::Array(a)) = env.get(n) {
+                        e.set(n, a.elems[k].clone());
+                    }
+                }
+                let outs = self.run_function(id, &fname, &body, e, span, fctx_depth, fframe)?;
+                for (o, val) in outs.into_iter().enumerate() {
+                    per_output[o].push(val);
+                }
+            }
+            return per_output
+                .into_iter()
+                .map(|vals| {
+                    super::array::assemble(dims.clone(), vals)
+                        .map_err(|m| Diagnostic::error(m, span, "in this call"))
+                })
+                .collect();
+        }
+        self.run_function(id, &fname, &body, env, span, fctx_depth, fframe)
+    }
+
+    /// The body of a function, on the values of the inputs given (`env`):
+    /// the defaults of the others, the algorithm, the outputs.
+    #[allow(clippy::too_many_arguments)]
+    fn run_function(
+        &mut self,
+        id: ClassId,
+        fname: &str,
+        body: &Body<'a>,
+        mut env: Locals,
+        span: Span,
+        fctx_depth: usize,
+        fframe: FrameId,
+    ) -> Result<Vec<Value>, Diagnostic> {
         // Defaults of the inputs not given, then the initial values of the
         // outputs and locals, in the function's own context.
         for inp in &body.inputs {
@@ -267,6 +334,7 @@ impl<'a> Flattener<'a> {
                         },
                         locals: Some(&env),
                         depth: fctx_depth,
+                        end: None,
                     };
                     let val = self.value(d, &fctx)?;
                     env.set(name, val);
@@ -280,8 +348,25 @@ impl<'a> Flattener<'a> {
                 }
             }
         }
+        // the inputs of the sizes they are declared with
+        for inp in &body.inputs {
+            let fctx = Ctx {
+                scope: Scope {
+                    node: None,
+                    frame: inp.frame,
+                },
+                locals: Some(&env),
+                depth: fctx_depth,
+                end: None,
+            };
+            if let Some(sizes) = self.declared_sizes(inp, &fctx)? {
+                if let Some(val) = env.get(&inp.decl.name.name) {
+                    check_size(&inp.decl.name.name, &sizes, val, span)?;
+                }
+            }
+        }
         if let Some(x) = body.external {
-            return self.external_call(&fname, x, &body, &env, span, fframe);
+            return self.external_call(fname, x, body, &env, span, fframe);
         }
         for d in body.outputs.iter().chain(&body.locals) {
             let val = self.initial_local(d, &env, fctx_depth)?;
@@ -292,10 +377,9 @@ impl<'a> Flattener<'a> {
             ret: Expr::Bool(false),
             brk: Vec::new(),
             depth: fctx_depth,
-            fname: fname.clone(),
+            fname: fname.to_string(),
         };
-        let stmts: Vec<(&'a ast::Statement, FrameId)> = body.algorithm;
-        for (st, frame) in stmts {
+        for &(st, frame) in &body.algorithm {
             self.statement(st, frame, &Expr::Bool(true), &mut ex)?;
         }
         // Relations in a function generate no events (Modelica §12.7.4),
@@ -320,16 +404,13 @@ impl<'a> Flattener<'a> {
     }
 
     /// The value a function variable starts with: its binding, a record
-    /// of its fields' defaults, or unassigned.
+    /// of its fields' defaults, an array of them, or unassigned.
     fn initial_local(
         &mut self,
         d: &Decl<'a>,
         env: &Locals,
         depth: usize,
     ) -> Result<Value, Diagnostic> {
-        if !d.clause.dims.is_empty() || !d.decl.dims.is_empty() {
-            return Err(super::expr::arrays_not_supported(d.decl.name.span));
-        }
         let fctx = Ctx {
             scope: Scope {
                 node: None,
@@ -337,23 +418,78 @@ impl<'a> Flattener<'a> {
             },
             locals: Some(env),
             depth,
+            end: None,
         };
+        let sizes = self.declared_sizes(d, &fctx)?;
         if let Some(b) = d
             .decl
             .modification
             .as_ref()
             .and_then(|m| m.binding.as_ref())
         {
-            return self.value(b, &fctx);
+            let val = self.value(b, &fctx)?;
+            if let Some(sizes) = &sizes {
+                check_size(&d.decl.name.name, sizes, &val, b.span)?;
+            }
+            return Ok(val);
         }
-        // a record variable starts with its fields' defaults
+        match sizes {
+            // an array whose size the algorithm gives
+            Some(s) if s.iter().any(Option::is_none) => Ok(Value::Unassigned),
+            Some(s) => {
+                let dims: Vec<usize> = s.into_iter().flatten().collect();
+                let n: usize = dims.iter().product();
+                let elem = self.initial_scalar(d, &fctx)?;
+                Ok(super::array::make(dims, vec![elem; n]))
+            }
+            None => self.initial_scalar(d, &fctx),
+        }
+    }
+
+    /// The sizes a function variable is declared with (`None` where `:`),
+    /// or `None` for a scalar.
+    fn declared_sizes(
+        &mut self,
+        d: &Decl<'a>,
+        ctx: &Ctx<'_>,
+    ) -> Result<Option<Vec<Option<usize>>>, Diagnostic> {
+        if d.decl.dims.is_empty() && d.clause.dims.is_empty() {
+            return Ok(None);
+        }
+        let mut out = Vec::new();
+        for s in d.decl.dims.iter().chain(&d.clause.dims) {
+            match s {
+                ast::Subscript::All(_) => out.push(None),
+                ast::Subscript::Expr(e) => {
+                    let (x, _) = self.scalar_value(e, ctx)?;
+                    let n = self.eval_expr(&x, e.span, "the size of an array")?;
+                    if !(n >= 0.0 && n.fract() == 0.0) {
+                        return Err(Diagnostic::error(
+                            format!(
+                                "the size of `{}` must be a non-negative Integer, not {n}",
+                                d.decl.name.name
+                            ),
+                            e.span,
+                            "here",
+                        ));
+                    }
+                    out.push(Some(n as usize));
+                }
+            }
+        }
+        Ok(Some(out))
+    }
+
+    /// The value a scalar (or record) function variable starts with when
+    /// it has no binding: a record of its fields' defaults, or unassigned.
+    fn initial_scalar(&mut self, d: &Decl<'a>, fctx: &Ctx<'_>) -> Result<Value, Diagnostic> {
         let tname = d.clause.type_name.dotted();
         if matches!(tname.as_str(), "Real" | "Integer" | "Boolean" | "String") {
             return Ok(Value::Unassigned);
         }
         if let Some(found) = self.lookup_class(d.frame, &d.clause.type_name) {
             if self.kind_of(&found) == ast::ClassKind::Record {
-                return self.record_constructor(found, &[], d.decl.name.span, &fctx);
+                return self.record_constructor(found, &[], d.decl.name.span, fctx);
             }
         }
         Ok(Value::Unassigned)
@@ -501,10 +637,11 @@ impl<'a> Flattener<'a> {
                         scope,
                         locals: Some(&ex.env),
                         depth: ex.depth,
+                        end: None,
                     };
                     self.value(value, &ctx)?
                 };
-                self.assign(target, val, &guard, ex)?;
+                self.assign(target, val, &guard, frame, ex)?;
             }
             StatementKind::AssignTuple {
                 targets,
@@ -516,6 +653,7 @@ impl<'a> Flattener<'a> {
                         scope,
                         locals: Some(&ex.env),
                         depth: ex.depth,
+                        end: None,
                     };
                     let Some(found) = self.lookup_class(frame, func) else {
                         return Err(Diagnostic::error(
@@ -540,7 +678,7 @@ impl<'a> Flattener<'a> {
                 }
                 for (t, val) in targets.iter().zip(outs) {
                     if let Some(t) = t {
-                        self.assign(t, val, &guard, ex)?;
+                        self.assign(t, val, &guard, frame, ex)?;
                     }
                 }
             }
@@ -556,6 +694,7 @@ impl<'a> Flattener<'a> {
                             scope,
                             locals: Some(&ex.env),
                             depth: ex.depth,
+                            end: None,
                         };
                         self.scalar_value(c, &ctx)?.0
                     };
@@ -605,6 +744,7 @@ impl<'a> Flattener<'a> {
                             scope,
                             locals: Some(&ex.env),
                             depth: ex.depth,
+                            end: None,
                         };
                         self.scalar_value(condition, &ctx)?.0
                     };
@@ -660,6 +800,7 @@ impl<'a> Flattener<'a> {
                         scope,
                         locals: Some(&ex.env),
                         depth: ex.depth,
+                        end: None,
                     };
                     let reached = ex.guard(path);
                     self.assertion(args, st.span, &ctx, &reached, "")?;
@@ -680,6 +821,7 @@ impl<'a> Flattener<'a> {
                     scope,
                     locals: Some(&ex.env),
                     depth: ex.depth,
+                    end: None,
                 };
                 self.call_function(found, args, st.span, &ctx)?;
             }
@@ -738,6 +880,7 @@ impl<'a> Flattener<'a> {
                     scope,
                     locals: Some(&ex.env),
                     depth: ex.depth,
+                    end: None,
                 };
                 self.scalar_value(condition, &ctx)?.0
             };
@@ -799,6 +942,21 @@ impl<'a> Flattener<'a> {
                 }
                 Value::Record(Rc::new(rec))
             }
+            Value::Array(a) => {
+                let mut elems = Vec::with_capacity(a.elems.len());
+                for (k, x) in a.elems.iter().enumerate() {
+                    let idx: Vec<String> = super::array::unflatten(&a.dims, k)
+                        .iter()
+                        .map(|i| (i + 1).to_string())
+                        .collect();
+                    elems.push(self.auxiliary_value(
+                        x.clone(),
+                        &format!("{name}[{}]", idx.join(",")),
+                        span,
+                    ));
+                }
+                super::array::make(a.dims.clone(), elems)
+            }
             other => other,
         }
     }
@@ -812,27 +970,37 @@ impl<'a> Flattener<'a> {
         ex: &mut Exec,
         span: Span,
     ) -> Result<(), Diagnostic> {
-        let [idx] = indices else {
-            return Err(Diagnostic::error(
-                "a for loop over several iterators is not supported yet: nest the loops",
-                span,
-                "here",
-            ));
-        };
-        let Some(range) = &idx.range else {
-            return Err(Diagnostic::error(
-                "a for loop needs its range (`for i in 1:n loop`)",
-                span,
-                "here",
-            ));
+        // (`for i in a, j in b` is `for i in a loop for j in b loop`; a
+        // `break` leaves them all)
+        ex.brk.push(Expr::Bool(false));
+        let r = self.for_levels(indices, body, frame, path, ex, span);
+        ex.brk.pop();
+        r
+    }
+
+    fn for_levels(
+        &mut self,
+        indices: &'a [ast::ForIndex],
+        body: &'a [ast::Statement],
+        frame: FrameId,
+        path: &Expr,
+        ex: &mut Exec,
+        span: Span,
+    ) -> Result<(), Diagnostic> {
+        let Some((idx, rest)) = indices.split_first() else {
+            for s in body {
+                self.statement(s, frame, path, ex)?;
+            }
+            return Ok(());
         };
         let values = {
             let ctx = Ctx {
                 scope: Scope { node: None, frame },
                 locals: Some(&ex.env),
                 depth: ex.depth,
+                end: None,
             };
-            self.range_values(range, &ctx)?
+            self.iterator_values(idx, &ctx, span)?
         };
         if values.len() > MAX_ITERATIONS {
             return Err(Diagnostic::error(
@@ -846,62 +1014,18 @@ impl<'a> Flattener<'a> {
         }
         let name = idx.name.name.clone();
         let saved = ex.env.get(&name).cloned();
-        ex.brk.push(Expr::Bool(false));
         for k in values {
             if v::truth(&ex.guard(path)) == Some(false) {
                 break;
             }
-            ex.env.set(&name, Value::num(k, Ty::Integer));
-            for s in body {
-                self.statement(s, frame, path, ex)?;
-            }
+            ex.env.set(&name, k);
+            self.for_levels(rest, body, frame, path, ex, span)?;
         }
-        ex.brk.pop();
         match saved {
             Some(val) => ex.env.set(&name, val),
             None => ex.env.set(&name, Value::Unassigned),
         }
         Ok(())
-    }
-
-    /// The values of a range `a:b` or `a:step:b` known now.
-    pub fn range_values(
-        &mut self,
-        range: &'a ast::Expr,
-        ctx: &Ctx<'_>,
-    ) -> Result<Vec<f64>, Diagnostic> {
-        let ast::ExprKind::Range { start, step, stop } = &range.kind else {
-            return Err(super::expr::arrays_not_supported(range.span));
-        };
-        let mut known = |e: &'a ast::Expr| -> Result<f64, Diagnostic> {
-            let (x, _) = self.scalar_value(e, ctx)?;
-            self.eval_expr(&x, e.span, "the range of a loop")
-        };
-        let a = known(start)?;
-        let s = match step {
-            Some(s) => known(s)?,
-            None => 1.0,
-        };
-        let b = known(stop)?;
-        if s == 0.0 || !s.is_finite() || !a.is_finite() || !b.is_finite() {
-            return Err(Diagnostic::error(
-                format!("the range {a}:{s}:{b} has no finite number of values"),
-                range.span,
-                "here",
-            ));
-        }
-        let n = ((b - a) / s + 1e-9).floor();
-        if n < 0.0 {
-            return Ok(Vec::new());
-        }
-        if n > MAX_ITERATIONS as f64 {
-            return Err(Diagnostic::error(
-                format!("the range {a}:{s}:{b} has more than {MAX_ITERATIONS} values"),
-                range.span,
-                "here",
-            ));
-        }
-        Ok((0..=(n as usize)).map(|k| a + s * k as f64).collect())
     }
 
     /// `target := value` under `guard`.
@@ -910,11 +1034,9 @@ impl<'a> Flattener<'a> {
         target: &'a ast::ComponentRef,
         val: Value,
         guard: &Expr,
+        frame: FrameId,
         ex: &mut Exec,
     ) -> Result<(), Diagnostic> {
-        if target.parts.iter().any(|p| !p.subscripts.is_empty()) {
-            return Err(super::expr::arrays_not_supported(target.span));
-        }
         let head = &target.parts[0].name.name;
         let Some(old) = ex.env.get(head).cloned() else {
             return Err(Diagnostic::error(
@@ -924,15 +1046,147 @@ impl<'a> Flattener<'a> {
             )
             .with_help("declare it as an output or a protected variable of the function"));
         };
-        let new = if target.parts.len() == 1 {
-            val
-        } else {
-            set_field(&old, &target.parts[1..], val, target)?
+        let new = {
+            let ctx = Ctx {
+                scope: Scope { node: None, frame },
+                locals: Some(&ex.env),
+                depth: ex.depth,
+                end: None,
+            };
+            self.update(&old, target, 0, val, &ctx)?
         };
         let merged = v::select_value(guard, new, old)
             .map_err(|m| Diagnostic::error(m, target.span, "assigned here"))?;
         ex.env.set(head, merged);
         Ok(())
+    }
+
+    /// `cur` with part `i` of `target` (its subscripts, then the parts
+    /// after it) set to `val`.
+    fn update(
+        &mut self,
+        cur: &Value,
+        target: &'a ast::ComponentRef,
+        i: usize,
+        val: Value,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let p = &target.parts[i];
+        if p.subscripts.is_empty() {
+            return self.update_after(cur, target, i, val, ctx);
+        }
+        let Value::Array(arr) = cur else {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}` is a {}, not an array with elements to assign",
+                    p.name.name,
+                    cur.describe()
+                ),
+                p.name.span,
+                "assigned here",
+            ));
+        };
+        let subs = self.subscripts(&p.subscripts, &arr.dims, ctx, target, i)?;
+        if let Some(k) = subs.iter().position(|s| matches!(s, SubValue::Dynamic(..))) {
+            // an index known at run time: each candidate element is set
+            // where the index is its own
+            let SubValue::Dynamic(x, _) = &subs[k] else {
+                return Ok(cur.clone());
+            };
+            let x = x.clone();
+            let mut acc = cur.clone();
+            for c in 0..arr.dims[k] {
+                let mut s = subs.clone();
+                s[k] = SubValue::Known(Sub::One(c));
+                let set = self.update_known(arr, &s, target, i, val.clone(), ctx)?;
+                let cond = v::binary(ast::BinOp::Eq, x.clone(), Expr::Num((c + 1) as f64));
+                acc = v::select_value(&cond, set, acc)
+                    .map_err(|m| Diagnostic::error(m, target.span, "assigned here"))?;
+            }
+            return Ok(acc);
+        }
+        self.update_known(arr, &subs, target, i, val, ctx)
+    }
+
+    fn update_known(
+        &mut self,
+        arr: &super::array::Array,
+        subs: &[SubValue],
+        target: &'a ast::ComponentRef,
+        i: usize,
+        val: Value,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let known: Vec<Sub> = subs
+            .iter()
+            .map(|s| match s {
+                SubValue::Known(k) => k.clone(),
+                SubValue::Dynamic(..) => Sub::All,
+            })
+            .collect();
+        let err = |m: String| Diagnostic::error(m, target.span, "assigned here");
+        let (sel, flats) = super::array::select(&arr.dims, &known).map_err(err)?;
+        let parts: Vec<Value> = if sel.is_empty() {
+            vec![val]
+        } else {
+            if !val.dims().starts_with(&sel) {
+                return Err(err(format!(
+                    "a {} assigned to elements of size {}",
+                    val.describe(),
+                    super::array::shape(&sel)
+                )));
+            }
+            (0..flats.len())
+                .map(|j| {
+                    let idx: Vec<Sub> = super::array::unflatten(&sel, j)
+                        .into_iter()
+                        .map(Sub::One)
+                        .collect();
+                    super::array::subscript(&val, &idx)
+                })
+                .collect::<Result<_, _>>()
+                .map_err(err)?
+        };
+        let mut elems = arr.elems.clone();
+        for (f, part) in flats.into_iter().zip(parts) {
+            elems[f] = self.update_after(&arr.elems[f], target, i, part, ctx)?;
+        }
+        Ok(super::array::make(arr.dims.clone(), elems))
+    }
+
+    /// `cur` with the parts of `target` after part `i` set to `val`.
+    fn update_after(
+        &mut self,
+        cur: &Value,
+        target: &'a ast::ComponentRef,
+        i: usize,
+        val: Value,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let Some(next) = target.parts.get(i + 1) else {
+            return Ok(val);
+        };
+        let Value::Record(r) = cur else {
+            return Err(Diagnostic::error(
+                format!(
+                    "`{}`: only the fields of a record can be assigned",
+                    target.dotted()
+                ),
+                target.span,
+                "here",
+            ));
+        };
+        let mut rec = (**r).clone();
+        let Some(slot) = rec.fields.iter_mut().find(|f| f.0 == next.name.name) else {
+            return Err(Diagnostic::error(
+                format!("`{}` has no field `{}`", target.dotted(), next.name.name),
+                next.name.span,
+                "unknown field",
+            ));
+        };
+        let old = slot.1.clone();
+        slot.1 = self.update(&old, target, i + 1, val, ctx)?;
+        Ok(Value::Record(Rc::new(rec)))
     }
 
     /// `assert(condition, message, level)`, holding where `guard` does not
@@ -1048,6 +1302,10 @@ fn without_events(val: Value) -> Value {
             }
             Value::Record(Rc::new(rec))
         }
+        Value::Array(a) => super::array::make(
+            a.dims.clone(),
+            a.elems.iter().cloned().map(without_events).collect(),
+        ),
         other => other,
     }
 }
@@ -1084,34 +1342,34 @@ fn no_event(e: Expr) -> Expr {
     }
 }
 
-/// `r.a.b := x` in a record value.
-fn set_field(
-    old: &Value,
-    rest: &[ast::RefPart],
-    val: Value,
-    target: &ast::ComponentRef,
-) -> Result<Value, Diagnostic> {
-    let Some((first, more)) = rest.split_first() else {
-        return Ok(val);
-    };
-    let Value::Record(r) = old else {
-        return Err(Diagnostic::error(
-            format!(
-                "`{}`: only the fields of a record can be assigned",
-                target.dotted()
-            ),
-            target.span,
-            "here",
-        ));
-    };
-    let mut rec = (**r).clone();
-    let Some(slot) = rec.fields.iter_mut().find(|f| f.0 == first.name.name) else {
-        return Err(Diagnostic::error(
-            format!("`{}` has no field `{}`", target.dotted(), first.name.name),
-            first.name.span,
-            "unknown field",
-        ));
-    };
-    slot.1 = set_field(&slot.1, more, val, target)?;
-    Ok(Value::Record(Rc::new(rec)))
+/// A value of the size a function variable is declared with (`None`
+/// where it is left open).
+fn check_size(
+    name: &str,
+    sizes: &[Option<usize>],
+    val: &Value,
+    span: Span,
+) -> Result<(), Diagnostic> {
+    let dims = val.dims();
+    let fits = dims.len() == sizes.len()
+        && dims
+            .iter()
+            .zip(sizes)
+            .all(|(d, s)| s.is_none_or(|s| s == *d));
+    if fits || matches!(val, Value::Unassigned) {
+        return Ok(());
+    }
+    let want: Vec<String> = sizes
+        .iter()
+        .map(|s| s.map_or(":".to_string(), |n| n.to_string()))
+        .collect();
+    Err(Diagnostic::error(
+        format!(
+            "`{name}` is declared of size [{}], but it is given a {}",
+            want.join(", "),
+            val.describe()
+        ),
+        span,
+        "here",
+    ))
 }

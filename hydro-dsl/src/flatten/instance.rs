@@ -33,6 +33,12 @@ pub(crate) struct Node<'a> {
 pub(crate) enum NodeKind<'a> {
     Scalar(VarId),
     Instance(Box<Inst<'a>>),
+    /// An array of components: its elements (scalars or instances, named
+    /// `x[1]`, `A[1,2]`) in row-major order.
+    Array {
+        dims: Vec<usize>,
+        elems: Vec<NodeId>,
+    },
 }
 
 /// An instance of a long class.
@@ -83,6 +89,7 @@ pub(crate) struct Prefixes {
 }
 
 /// A component's type after short class definitions.
+#[derive(Clone, Copy)]
 enum Resolved {
     Builtin(Ty),
     Enum(usize),
@@ -92,6 +99,18 @@ enum Resolved {
     },
     /// An error was reported.
     Failed,
+}
+
+/// A component declaration with its type resolved: what each element of
+/// it is made of.
+struct Declared {
+    resolved: Resolved,
+    connector: bool,
+    /// The type's name, for the connector's class.
+    cname: String,
+    pre: Prefixes,
+    span: Span,
+    desc: String,
 }
 
 const BUILTIN_TYPES: [&str; 4] = ["Real", "Integer", "Boolean", "String"];
@@ -126,14 +145,14 @@ impl<'a> Flattener<'a> {
     pub fn inst(&self, node: NodeId) -> Option<&Inst<'a>> {
         match &self.nodes[node].kind {
             NodeKind::Instance(i) => Some(i),
-            NodeKind::Scalar(_) => None,
+            _ => None,
         }
     }
 
     fn inst_mut(&mut self, node: NodeId) -> Option<&mut Inst<'a>> {
         match &mut self.nodes[node].kind {
             NodeKind::Instance(i) => Some(i),
-            NodeKind::Scalar(_) => None,
+            _ => None,
         }
     }
 
@@ -561,14 +580,6 @@ impl<'a> Flattener<'a> {
             ));
             return None;
         }
-        if !clause.dims.is_empty() || !decl.dims.is_empty() {
-            self.err(Diagnostic::error(
-                "arrays are not supported yet",
-                decl.name.span,
-                "array dimensions here",
-            ));
-            return None;
-        }
         // (a final modification is caught where the modifications are
         // merged; this is the `final` prefix of the declaration)
         if (outer.binding.is_some() || !outer.args.is_empty())
@@ -584,7 +595,7 @@ impl<'a> Flattener<'a> {
                 .with_label(decl.name.span, "declared final here"),
             );
         }
-        let (type_name, type_frame, own, clause) = match outer.redeclare {
+        let (type_name, type_frame, own, clause, dims) = match outer.redeclare {
             Some(r) => {
                 let Element::Component(rc) = r.element else {
                     self.err(Diagnostic::error(
@@ -637,7 +648,13 @@ impl<'a> Flattener<'a> {
                     r.scope.frame,
                     r.span,
                 );
-                (&rc.type_name, r.scope.frame, own, rc)
+                let dims: Vec<(&'a ast::Subscript, Scope)> = rd
+                    .dims
+                    .iter()
+                    .chain(&rc.dims)
+                    .map(|d| (d, r.scope))
+                    .collect();
+                (&rc.type_name, r.scope.frame, own, rc, dims)
             }
             None => {
                 let mut own = decl
@@ -656,7 +673,13 @@ impl<'a> Flattener<'a> {
                     let cmod = Mod::from_class_mod(cm, scope);
                     own = merge(own, cmod, Some(name), &mut self.diags);
                 }
-                (&clause.type_name, scope.frame, own, clause)
+                let dims: Vec<(&'a ast::Subscript, Scope)> = decl
+                    .dims
+                    .iter()
+                    .chain(&clause.dims)
+                    .map(|d| (d, scope))
+                    .collect();
+                (&clause.type_name, scope.frame, own, clause, dims)
             }
         };
         let mut outer = outer;
@@ -673,17 +696,199 @@ impl<'a> Flattener<'a> {
         let span = decl.name.span;
         let desc = description(&decl.comment);
         if let Some(ty) = builtin_ty(&type_name.dotted()) {
-            return Some(self.new_scalar(node, path, ty, merged, pre, span, desc));
+            let decl = Declared {
+                resolved: Resolved::Builtin(ty),
+                connector: false,
+                cname: ty.name().to_string(),
+                pre,
+                span,
+                desc,
+            };
+            return self.declared(node, path, &decl, merged, dims);
         }
         let Some(found) = self.lookup_class(type_frame, type_name) else {
             let class = self.frames[type_frame].class;
             self.unknown_class(type_name, class);
             return None;
         };
-        self.component(node, path, found, merged, pre, span, desc)
+        self.component(node, path, found, merged, pre, span, desc, dims)
     }
 
-    /// A component of class `found` at `path` in instance `parent`.
+    /// A declared component: one element, or an array of them.
+    fn declared(
+        &mut self,
+        parent: NodeId,
+        path: String,
+        d: &Declared,
+        m: Mod<'a>,
+        dims: Vec<(&'a ast::Subscript, Scope)>,
+    ) -> Option<NodeId> {
+        if dims.is_empty() {
+            return self.element_of(parent, path, d, m);
+        }
+        let sizes = match self.array_sizes(&path, &dims, &m) {
+            Ok(s) => s,
+            Err(e) => {
+                self.err(e);
+                return None;
+            }
+        };
+        let id = self.nodes.len();
+        self.nodes.push(Node {
+            path: path.clone(),
+            parent: Some(parent),
+            kind: NodeKind::Array {
+                dims: sizes.clone(),
+                elems: Vec::new(),
+            },
+        });
+        let total: usize = sizes.iter().product();
+        let mut elems = Vec::with_capacity(total);
+        for flat in 0..total {
+            let idx = super::array::unflatten(&sizes, flat);
+            let text: Vec<String> = idx.iter().map(|i| (i + 1).to_string()).collect();
+            let epath = format!("{path}[{}]", text.join(","));
+            let em = m.element(&idx, &sizes, &path);
+            if let Some(n) = self.element_of(id, epath, d, em) {
+                elems.push(n);
+            } else {
+                return None;
+            }
+        }
+        if let NodeKind::Array { elems: e, .. } = &mut self.nodes[id].kind {
+            *e = elems;
+        }
+        Some(id)
+    }
+
+    /// The sizes of an array declaration, known now (its parameters become
+    /// structural); a `:` takes the size of the binding.
+    fn array_sizes(
+        &mut self,
+        path: &str,
+        dims: &[(&'a ast::Subscript, Scope)],
+        m: &Mod<'a>,
+    ) -> Result<Vec<usize>, Diagnostic> {
+        let mut sizes = Vec::with_capacity(dims.len());
+        let mut bound: Option<Vec<usize>> = None;
+        for (k, (d, scope)) in dims.iter().enumerate() {
+            match d {
+                ast::Subscript::All(span) => {
+                    if bound.is_none() {
+                        let Some(b) = m.binding.clone() else {
+                            return Err(Diagnostic::error(
+                                format!("the size of `{path}` is not given: `:` needs a value to take it from"),
+                                *span,
+                                "size left open here",
+                            )
+                            .with_help("give the size, or a binding (`= {…}`) it can be taken from"));
+                        };
+                        let val = self.binding_value(&b)?;
+                        bound = Some(val.dims().to_vec());
+                    }
+                    let from = bound.as_deref().unwrap_or(&[]);
+                    let Some(&n) = from.get(k) else {
+                        return Err(Diagnostic::error(
+                            format!(
+                                "the size of `{path}` is not given, and its value has no dimension {}",
+                                k + 1
+                            ),
+                            *span,
+                            "size left open here",
+                        ));
+                    };
+                    sizes.push(n);
+                }
+                ast::Subscript::Expr(e) => {
+                    let ctx = super::expr::Ctx::instance(*scope);
+                    let (x, _) = self.scalar_value(e, &ctx)?;
+                    let n = self.eval_expr(&x, e.span, "the size of an array")?;
+                    if !(n >= 0.0 && n.fract() == 0.0 && n < 1e9) {
+                        return Err(Diagnostic::error(
+                            format!("the size of `{path}` must be a non-negative Integer, not {n}"),
+                            e.span,
+                            "here",
+                        ));
+                    }
+                    sizes.push(n as usize);
+                }
+            }
+        }
+        Ok(sizes)
+    }
+
+    /// One element: a scalar variable or an instance of a class.
+    fn element_of(
+        &mut self,
+        parent: NodeId,
+        path: String,
+        d: &Declared,
+        m: Mod<'a>,
+    ) -> Option<NodeId> {
+        let (pre, span, desc) = (d.pre, d.span, d.desc.clone());
+        match d.resolved {
+            Resolved::Failed => None,
+            Resolved::Builtin(ty) => {
+                let n = self.new_scalar(parent, path, ty, m, pre, span, desc);
+                if d.connector {
+                    self.register_connector(n, span, Some(d.cname.clone()));
+                }
+                Some(n)
+            }
+            Resolved::Enum(k) => {
+                let n = self.new_scalar(parent, path, Ty::Enum(k), m, pre, span, desc);
+                if d.connector {
+                    self.register_connector(n, span, Some(d.cname.clone()));
+                }
+                Some(n)
+            }
+            Resolved::Class {
+                id,
+                parent: cparent,
+            } => {
+                self.depth += 1;
+                let r = if self.depth > 64 {
+                    self.err(Diagnostic::error(
+                        format!("the instance `{path}` is nested too deeply (recursive class?)"),
+                        span,
+                        "while instantiating this",
+                    ));
+                    None
+                } else {
+                    let lib = self.lib;
+                    if let Some(b) = &m.binding {
+                        let info = lib.class(id);
+                        if info.kind() != ClassKind::Record {
+                            self.err(Diagnostic::error(
+                                format!(
+                                    "`{path}` is an instance of the {} `{}`: it cannot be given a value",
+                                    info.kind().keyword(),
+                                    info.full_name
+                                ),
+                                b.span,
+                                "value given here",
+                            ));
+                        }
+                    }
+                    let node = self.new_instance(Some(parent), path, id, d.connector, false);
+                    let frame = self.frame(id, Some(node), cparent);
+                    self.register_body(node, id, frame, &m, pre);
+                    self.check_modified_elements(node, &m, id);
+                    self.check_protected_modified(node, &m);
+                    self.instantiate_all(node);
+                    if self.inst(node).is_some_and(|i| i.connector) {
+                        self.register_connector(node, span, None);
+                    }
+                    Some(node)
+                };
+                self.depth -= 1;
+                r
+            }
+        }
+    }
+
+    /// A component of class `found` at `path` in instance `parent`, with
+    /// the array dimensions of its declaration.
     #[allow(clippy::too_many_arguments)]
     pub fn component(
         &mut self,
@@ -694,105 +899,47 @@ impl<'a> Flattener<'a> {
         pre: Prefixes,
         span: Span,
         desc: String,
-    ) -> Option<NodeId> {
-        self.depth += 1;
-        let r = if self.depth > 64 {
-            self.err(Diagnostic::error(
-                format!("the instance `{path}` is nested too deeply (recursive class?)"),
-                span,
-                "while instantiating this",
-            ));
-            None
-        } else {
-            self.component_inner(parent, path, found, m, pre, span, desc)
-        };
-        self.depth -= 1;
-        r
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn component_inner(
-        &mut self,
-        parent: NodeId,
-        path: String,
-        found: Found<'a>,
-        m: Mod<'a>,
-        pre: Prefixes,
-        span: Span,
-        desc: String,
+        mut dims: Vec<(&'a ast::Subscript, Scope)>,
     ) -> Option<NodeId> {
         let cname = self.name_of(&found);
-        let (resolved, m, pre, connector) = self.resolve_type(found, m, pre, span);
-        match resolved {
-            Resolved::Failed => None,
-            Resolved::Builtin(ty) => {
-                let n = self.new_scalar(parent, path, ty, m, pre, span, desc);
-                if connector {
-                    self.register_connector(n, span, Some(cname));
-                }
-                Some(n)
+        let (resolved, m, pre, connector, type_dims) = self.resolve_type(found, m, pre, span);
+        if let Resolved::Class { id, .. } = resolved {
+            let lib = self.lib;
+            let info = lib.class(id);
+            if matches!(
+                info.kind(),
+                ClassKind::Function | ClassKind::Package | ClassKind::Operator
+            ) {
+                self.err(Diagnostic::error(
+                    format!(
+                        "`{}` is a {} and cannot be a component",
+                        info.full_name,
+                        info.kind().keyword()
+                    ),
+                    span,
+                    "declared here",
+                ));
+                return None;
             }
-            Resolved::Enum(k) => {
-                let n = self.new_scalar(parent, path, Ty::Enum(k), m, pre, span, desc);
-                if connector {
-                    self.register_connector(n, span, Some(cname));
-                }
-                Some(n)
-            }
-            Resolved::Class {
-                id,
-                parent: cparent,
-            } => {
-                let lib = self.lib;
-                let info = lib.class(id);
-                if matches!(
-                    info.kind(),
-                    ClassKind::Function | ClassKind::Package | ClassKind::Operator
-                ) {
-                    self.err(Diagnostic::error(
-                        format!(
-                            "`{}` is a {} and cannot be a component",
-                            info.full_name,
-                            info.kind().keyword()
-                        ),
-                        span,
-                        "declared here",
-                    ));
-                    return None;
-                }
-                if info.def.expandable {
-                    self.err(Diagnostic::error(
-                        "expandable connectors are not supported yet",
-                        span,
-                        "declared here",
-                    ));
-                    return None;
-                }
-                if let Some(b) = &m.binding {
-                    if info.kind() != ClassKind::Record {
-                        self.err(Diagnostic::error(
-                            format!(
-                                "`{path}` is an instance of the {} `{}`: it cannot be given a value",
-                                info.kind().keyword(),
-                                info.full_name
-                            ),
-                            b.span,
-                            "value given here",
-                        ));
-                    }
-                }
-                let node = self.new_instance(Some(parent), path, id, connector, false);
-                let frame = self.frame(id, Some(node), cparent);
-                self.register_body(node, id, frame, &m, pre);
-                self.check_modified_elements(node, &m, id);
-                self.check_protected_modified(node, &m);
-                self.instantiate_all(node);
-                if self.inst(node).is_some_and(|i| i.connector) {
-                    self.register_connector(node, span, None);
-                }
-                Some(node)
+            if info.def.expandable {
+                self.err(Diagnostic::error(
+                    "expandable connectors are not supported yet",
+                    span,
+                    "declared here",
+                ));
+                return None;
             }
         }
+        dims.extend(type_dims);
+        let d = Declared {
+            resolved,
+            connector,
+            cname,
+            pre,
+            span,
+            desc,
+        };
+        self.declared(parent, path, &d, m, dims)
     }
 
     /// Follow short class definitions to a predefined type, an
@@ -805,9 +952,18 @@ impl<'a> Flattener<'a> {
         mut m: Mod<'a>,
         mut pre: Prefixes,
         span: Span,
-    ) -> (Resolved, Mod<'a>, Prefixes, bool) {
+    ) -> (
+        Resolved,
+        Mod<'a>,
+        Prefixes,
+        bool,
+        Vec<(&'a ast::Subscript, Scope)>,
+    ) {
         let mut cur = found;
         let mut connector = false;
+        // `type Vector3 = Real[3]`: the dimensions of the types, outermost
+        // first, after those of the declaration
+        let mut type_dims: Vec<(&'a ast::Subscript, Scope)> = Vec::new();
         for _ in 0..32 {
             let (kind, body, sframe, def_span, holder) = match cur {
                 Found::Class { id, parent } => {
@@ -832,9 +988,9 @@ impl<'a> Flattener<'a> {
             match body {
                 ClassBody::Long { .. } => {
                     let Some((id, parent)) = holder else {
-                        return (Resolved::Failed, m, pre, connector);
+                        return (Resolved::Failed, m, pre, connector, type_dims);
                     };
-                    return (Resolved::Class { id, parent }, m, pre, connector);
+                    return (Resolved::Class { id, parent }, m, pre, connector, type_dims);
                 }
                 ClassBody::Enumeration { literals, open, .. } => {
                     if *open {
@@ -843,7 +999,7 @@ impl<'a> Flattener<'a> {
                             def_span,
                             "declared here",
                         ));
-                        return (Resolved::Failed, m, pre, connector);
+                        return (Resolved::Failed, m, pre, connector, type_dims);
                     }
                     let Some((id, _)) = holder else {
                         self.err(Diagnostic::error(
@@ -851,10 +1007,10 @@ impl<'a> Flattener<'a> {
                             def_span,
                             "here",
                         ));
-                        return (Resolved::Failed, m, pre, connector);
+                        return (Resolved::Failed, m, pre, connector, type_dims);
                     };
                     let k = self.enum_index(id, literals);
-                    return (Resolved::Enum(k), m, pre, connector);
+                    return (Resolved::Enum(k), m, pre, connector, type_dims);
                 }
                 ClassBody::Der { .. } => {
                     self.err(Diagnostic::error(
@@ -862,7 +1018,7 @@ impl<'a> Flattener<'a> {
                         def_span,
                         "declared here",
                     ));
-                    return (Resolved::Failed, m, pre, connector);
+                    return (Resolved::Failed, m, pre, connector, type_dims);
                 }
                 ClassBody::Short {
                     causality,
@@ -871,14 +1027,6 @@ impl<'a> Flattener<'a> {
                     modification,
                     ..
                 } => {
-                    if !dims.is_empty() {
-                        self.err(Diagnostic::error(
-                            "array types are not supported yet",
-                            def_span,
-                            "array dimensions here",
-                        ));
-                        return (Resolved::Failed, m, pre, connector);
-                    }
                     let scope = match cur {
                         Found::Alias { scope, .. } => scope,
                         Found::Class { .. } => Scope {
@@ -891,12 +1039,13 @@ impl<'a> Flattener<'a> {
                         .map(|cm| Mod::from_class_mod(cm, scope))
                         .unwrap_or_default();
                     m = merge(m, own, None, &mut self.diags);
+                    type_dims.extend(dims.iter().map(|d| (d, scope)));
                     if causality.is_some() {
                         pre.causality = *causality;
                     }
                     if let Some(ty) = builtin_ty(&base.dotted()) {
                         if BUILTIN_TYPES.contains(&base.dotted().as_str()) {
-                            return (Resolved::Builtin(ty), m, pre, connector);
+                            return (Resolved::Builtin(ty), m, pre, connector, type_dims);
                         }
                     }
                     match self.lookup_class(sframe, base) {
@@ -904,7 +1053,7 @@ impl<'a> Flattener<'a> {
                         None => {
                             let class = self.frames[sframe].class;
                             self.unknown_class(base, class);
-                            return (Resolved::Failed, m, pre, connector);
+                            return (Resolved::Failed, m, pre, connector, type_dims);
                         }
                     }
                 }
@@ -915,7 +1064,7 @@ impl<'a> Flattener<'a> {
             span,
             "declared here",
         ));
-        (Resolved::Failed, m, pre, connector)
+        (Resolved::Failed, m, pre, connector, type_dims)
     }
 
     /// The index of enumeration type `id` in the model's list.
@@ -959,8 +1108,13 @@ impl<'a> Flattener<'a> {
         };
         let id = self.vars.len();
         let node = self.nodes.len();
+        // (the elements of an array declared by the root class too)
+        let mut owner = parent;
+        while let Some(NodeKind::Array { .. }) = self.nodes.get(owner).map(|n| &n.kind) {
+            owner = self.nodes[owner].parent.unwrap_or(owner);
+        }
         let root_owned =
-            parent == self.root && self.nodes.get(parent).is_some_and(|n| n.parent.is_none());
+            owner == self.root && self.nodes.get(owner).is_some_and(|n| n.parent.is_none());
         self.vars.push(Var {
             name: path.clone(),
             ty: base,
@@ -1228,12 +1382,14 @@ impl<'a> Flattener<'a> {
                         }
                     }
                 }
+                NodeKind::Array { elems, .. } => stack.extend(elems.iter().rev()),
             }
         }
         let class = match (&self.nodes[node].kind, class) {
             (_, Some(c)) => c,
             (NodeKind::Instance(i), None) => self.lib.class(i.class).full_name.clone(),
             (NodeKind::Scalar(v), None) => self.vars[*v].ty.name().to_string(),
+            (NodeKind::Array { .. }, None) => String::from("array"),
         };
         self.connectors
             .insert(node, ConnectorInfo { vars, class, span });

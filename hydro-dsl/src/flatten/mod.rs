@@ -11,7 +11,11 @@
 //!   diagnostic), short classes, redeclarations, conditional components,
 //!   enumerations, records, `protected`;
 //! - [`expr`]: expressions to values (scalars with their type, records,
-//!   strings), name lookup;
+//!   strings, arrays), name lookup, subscripts;
+//! - [`array`]: array values: shapes, constructors, subscripts, element-wise
+//!   and matrix arithmetic;
+//! - [`builtin`]: the built-in functions (scalar ones applied element-wise,
+//!   the array functions, reductions);
 //! - [`eval`]: values known while flattening (structural parameters);
 //! - [`function`]: calls of user functions, inlined by symbolic execution of
 //!   their algorithm;
@@ -25,7 +29,9 @@
 //! anything else.
 
 mod annotation;
+mod array;
 mod balance;
+mod builtin;
 mod connect;
 mod equation;
 mod eval;
@@ -207,6 +213,9 @@ pub(crate) struct Flattener<'a> {
     pub root: NodeId,
     /// The variables put under `der` by the chain rule, and where.
     pub chain_rule: Vec<(VarId, Span)>,
+    /// The values of bindings shared by the elements of arrays, by
+    /// expression and scope.
+    pub binding_cache: HashMap<(usize, Option<NodeId>, FrameId), value::Value>,
 }
 
 impl<'a> Flattener<'a> {
@@ -235,6 +244,7 @@ impl<'a> Flattener<'a> {
             structural: BTreeSet::new(),
             root: 0,
             chain_rule: Vec::new(),
+            binding_cache: HashMap::new(),
         }
     }
 
@@ -266,7 +276,7 @@ impl<'a> Flattener<'a> {
         let pending = std::mem::take(&mut self.pending);
         for p in &pending {
             let mut out = Vec::new();
-            self.equation(p.eq, p.scope, &mut out);
+            self.equation(p.eq, &expr::Ctx::instance(p.scope), &mut out);
             if p.initial {
                 self.initial_equations.extend(out);
             } else {

@@ -25,6 +25,15 @@ pub enum Source<'a> {
 pub enum Proj {
     /// The field of a record.
     Field(String),
+    /// The element `index` (0-based) of the array `array` of size `dims`:
+    /// the value must be an array with these leading dimensions.
+    Index {
+        index: Vec<usize>,
+        dims: Vec<usize>,
+        array: String,
+        /// The binding of the array itself (else of a part of each element).
+        own: bool,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -142,6 +151,35 @@ impl<'a> Mod<'a> {
         out
     }
 
+    /// The modification of element `index` of an array of size `dims`
+    /// (named `array`): each binding is projected into its element, except
+    /// under `each`, which gives every element the same modification.
+    pub fn element(&self, index: &[usize], dims: &[usize], array: &str) -> Mod<'a> {
+        self.element_of(index, dims, array, true)
+    }
+
+    fn element_of(&self, index: &[usize], dims: &[usize], array: &str, own: bool) -> Mod<'a> {
+        let mut m = self.clone();
+        if self.each {
+            m.each = false;
+            return m;
+        }
+        if let Some(b) = &mut m.binding {
+            b.proj.push(Proj::Index {
+                index: index.to_vec(),
+                dims: dims.to_vec(),
+                array: array.to_string(),
+                own,
+            });
+        }
+        m.args = self
+            .args
+            .iter()
+            .map(|(n, a)| (n.clone(), a.element_of(index, dims, array, false)))
+            .collect();
+        m
+    }
+
     /// The names this modification modifies (attributes included).
     pub fn names(&self) -> impl Iterator<Item = (&str, &Mod<'a>)> {
         self.args.iter().map(|(n, m)| (n.as_str(), m))
@@ -174,6 +212,8 @@ pub fn merge<'a>(
     if outer.binding.is_some() {
         m.binding = outer.binding;
         m.span = outer.span;
+        // (`each` goes with the value that replaces the inner one)
+        m.each = outer.each;
     }
     if outer.redeclare.is_some() {
         m.redeclare = outer.redeclare;

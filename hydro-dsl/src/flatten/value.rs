@@ -1,6 +1,7 @@
 //! Values of expressions during flattening: a scalar flat expression with
 //! its type, a record (its fields), or a string built of parts (for the
-//! messages of assertions). Arrays will join them. The constructors fold
+//! messages of assertions), or an array of them ([`super::array`]). The
+//! constructors fold
 //! constants, so that conditions known at flattening (a guard of a function
 //! body, a loop condition) are seen as such.
 
@@ -46,6 +47,8 @@ pub enum Value {
     Record(Rc<Record>),
     /// A string: literal text and formatted values.
     Text(Vec<MessagePart>),
+    /// An array of scalars or records.
+    Array(Rc<super::array::Array>),
     /// The value of a function variable not assigned yet.
     Unassigned,
 }
@@ -77,6 +80,7 @@ impl Value {
             Value::Scalar(_, t) => t.name(),
             Value::Record(_) => "record",
             Value::Text(_) => "String",
+            Value::Array(_) => "array",
             Value::Unassigned => "unassigned",
         }
     }
@@ -241,10 +245,25 @@ pub fn select_value(c: &Expr, a: Value, b: Value) -> Result<Value, String> {
             Ok(Value::Record(x))
         }
         (Value::Text(x), Value::Text(y)) if x == y => Ok(Value::Text(x)),
+        (Value::Array(x), Value::Array(y)) => super::array::select_arrays(c, &x, &y),
+        (Value::Array(x), Value::Unassigned) => {
+            let other = super::array::Array {
+                dims: x.dims.clone(),
+                elems: vec![Value::Unassigned; x.elems.len()],
+            };
+            super::array::select_arrays(c, &x, &other)
+        }
+        (Value::Unassigned, Value::Array(y)) => {
+            let other = super::array::Array {
+                dims: y.dims.clone(),
+                elems: vec![Value::Unassigned; y.elems.len()],
+            };
+            super::array::select_arrays(c, &other, &y)
+        }
         (a, b) => Err(format!(
             "the two branches give a {} and a {}, which cannot be chosen between at run time",
-            a.kind(),
-            b.kind()
+            a.describe(),
+            b.describe()
         )),
     }
 }

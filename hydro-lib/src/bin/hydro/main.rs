@@ -105,8 +105,8 @@ enum Command {
     Plot {
         /// The CSV file (header `time,<names>`).
         file: PathBuf,
-        /// The variables to plot, comma-separated (default: all).
-        #[arg(long, value_delimiter = ',')]
+        /// The variables to plot, comma-separated (default: all); commas inside brackets (`A[1,2]`) belong to the name.
+        #[arg(long)]
         vars: Vec<String>,
         /// The plot file: FILE.svg or FILE.png.
         #[arg(short = 'o', long = "out", value_name = "FILE.svg|FILE.png")]
@@ -152,8 +152,8 @@ struct SimulateArgs {
     model: String,
     #[command(flatten)]
     run: RunArgs,
-    /// Only these variables in the CSV (and the plot), comma-separated.
-    #[arg(long, value_delimiter = ',')]
+    /// Only these variables in the CSV (and the plot), comma-separated; commas inside brackets (`A[1,2]`) belong to the name.
+    #[arg(long)]
     vars: Vec<String>,
     /// Write the CSV here instead of standard output.
     #[arg(long)]

@@ -70,16 +70,40 @@ pub fn parse(text: &str, names: &[String]) -> Result<Metric, String> {
     })
 }
 
+/// The flat name a reference stands for: `v[3].p`, `A[1,2]` (subscripts
+/// are Integer literals).
+fn flat_name(r: &hydro::dsl::ast::ComponentRef) -> Result<String, String> {
+    let mut parts = Vec::with_capacity(r.parts.len());
+    for p in &r.parts {
+        let mut s = p.name.name.clone();
+        if !p.subscripts.is_empty() {
+            let mut idx = Vec::with_capacity(p.subscripts.len());
+            for sub in &p.subscripts {
+                match sub {
+                    hydro::dsl::ast::Subscript::Expr(Expr {
+                        kind: ExprKind::Integer(i),
+                        ..
+                    }) => idx.push(i.to_string()),
+                    _ => return Err(format!(
+                        "`{}`: the subscripts of a variable in a metric must be Integer literals",
+                        r.dotted()
+                    )),
+                }
+            }
+            s.push_str(&format!("[{}]", idx.join(",")));
+        }
+        parts.push(s);
+    }
+    Ok(parts.join("."))
+}
+
 fn lower(e: &Expr, names: &[String]) -> Result<E, String> {
     Ok(match &e.kind {
         ExprKind::Integer(i) => E::Const(*i as f64),
         ExprKind::Real { value, .. } => E::Const(*value),
         ExprKind::Bool(b) => E::Const(if *b { 1.0 } else { 0.0 }),
         ExprKind::Ref(r) => {
-            if r.parts.iter().any(|p| !p.subscripts.is_empty()) {
-                return Err("subscripts are not supported in metrics".into());
-            }
-            let name = r.dotted();
+            let name = flat_name(r)?;
             if name == "time" {
                 E::Time
             } else {

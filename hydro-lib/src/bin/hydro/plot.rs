@@ -278,7 +278,10 @@ pub fn read_csv(path: &Path) -> Result<Csv, String> {
     let header = lines
         .next()
         .ok_or_else(|| format!("{}: the file is empty", path.display()))?;
-    let names: Vec<String> = header.split(',').map(|s| s.trim().to_string()).collect();
+    let names: Vec<String> = hydro::simulate::csv_fields(header)
+        .into_iter()
+        .map(|s| s.trim().to_string())
+        .collect();
     let mut columns = vec![Vec::new(); names.len()];
     for (k, line) in lines.enumerate() {
         let fields: Vec<&str> = line.split(',').collect();
