@@ -336,6 +336,8 @@ pub struct FlatModel {
     /// with the place of that `der` (for the messages of a higher index).
     pub chain_rule: Vec<(VarId, Span)>,
     pub experiment: Experiment,
+    /// What flattening warns of (the use of an obsolete class).
+    pub warnings: Vec<crate::diagnostic::Diagnostic>,
 }
 
 impl FlatModel {

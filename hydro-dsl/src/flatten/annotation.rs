@@ -1,4 +1,5 @@
-//! The annotations a model's simulation reads: `experiment`.
+//! The annotations flattening reads: `experiment` of the model, `obsolete`
+//! of the classes it uses.
 
 use crate::ast::{self, ClassBody};
 use crate::flat::Experiment;
@@ -47,4 +48,23 @@ fn number_value(e: &ast::Expr) -> Option<f64> {
         } => number_value(operand).map(|v| -v),
         _ => None,
     }
+}
+
+/// `annotation(obsolete = "…")` of class `id`: the text, if it is obsolete.
+pub fn obsolete_of(lib: &Library, id: ClassId) -> Option<String> {
+    let ClassBody::Long { annotations, .. } = &lib.class(id).def.body else {
+        return None;
+    };
+    annotations.iter().flat_map(|a| &a.args).find_map(|arg| {
+        if arg.name.dotted() != "obsolete" {
+            return None;
+        }
+        match arg.modification.as_ref().and_then(|m| m.binding.as_ref()) {
+            Some(ast::Expr {
+                kind: ast::ExprKind::String(s),
+                ..
+            }) => Some(s.unescaped()),
+            _ => Some(String::new()),
+        }
+    })
 }

@@ -73,6 +73,13 @@ impl Value {
             other => other.kind().to_string(),
         }
     }
+
+    /// [`Self::describe`] with its article: `a Real[3]`, `an Integer`.
+    pub fn a_describe(&self) -> String {
+        let d = self.describe();
+        let vowel = d.starts_with(['A', 'E', 'I', 'O', 'U', 'a', 'e', 'i', 'o', 'u']);
+        format!("{} {d}", if vowel { "an" } else { "a" })
+    }
 }
 
 /// Row-major strides of `dims`.
@@ -139,7 +146,7 @@ pub fn select(dims: &[usize], subs: &[Sub]) -> Result<(Vec<usize>, Vec<usize>), 
 /// `a[subs]`.
 pub fn subscript(a: &Value, subs: &[Sub]) -> Result<Value, String> {
     let Value::Array(arr) = a else {
-        return Err(format!("a {} has no elements to subscript", a.kind()));
+        return Err(format!("{} has no elements to subscript", a.a_describe()));
     };
     let (dims, flats) = select(&arr.dims, subs)?;
     Ok(make(
@@ -280,7 +287,7 @@ pub fn map(
                 elems,
             })))
         }
-        other => Err(format!("expected a number, found a {}", other.kind())),
+        other => Err(format!("expected a number, found {}", other.a_describe())),
     }
 }
 
@@ -347,10 +354,10 @@ fn scalar_op(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
             Ok(Value::Text(x))
         }
         (a, b) => Err(format!(
-            "`{}` cannot be applied to a {} and a {}",
+            "`{}` cannot be applied to {} and {}",
             op.symbol(),
-            a.describe(),
-            b.describe()
+            a.a_describe(),
+            b.a_describe()
         )),
     }
 }
@@ -358,10 +365,10 @@ fn scalar_op(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
 fn elementwise(op: BinOp, a: &Value, b: &Value, broadcast: bool) -> Result<Value, String> {
     let (dims, pairs) = zip(a, b, broadcast).map_err(|m| {
         format!(
-            "`{}` of a {} and a {}: {m}",
+            "`{}` of {} and {}: {m}",
             op.symbol(),
-            a.describe(),
-            b.describe()
+            a.a_describe(),
+            b.a_describe()
         )
     })?;
     let mut elems = Vec::with_capacity(pairs.len());
@@ -473,10 +480,10 @@ pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
                 elementwise(op, a, b, false)
             } else {
                 Err(format!(
-                    "`{}` of a {} and a {}: the sizes differ (to add a scalar to every element, write `.{}`)",
+                    "`{}` of {} and {}: the sizes differ (to add a scalar to every element, write `.{}`)",
                     op.symbol(),
-                    a.describe(),
-                    b.describe(),
+                    a.a_describe(),
+                    b.a_describe(),
                     op.symbol()
                 ))
             }
@@ -489,8 +496,8 @@ pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
         BinOp::Div => {
             if ba {
                 Err(format!(
-                    "`/` by a {}: divide by a scalar, or element-wise with `./`",
-                    b.describe()
+                    "`/` by {}: divide by a scalar, or element-wise with `./`",
+                    b.a_describe()
                 ))
             } else {
                 elementwise(op, a, b, true)
@@ -499,8 +506,8 @@ pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
         BinOp::Pow => {
             let Value::Array(m) = a else {
                 return Err(format!(
-                    "`^` with the exponent a {}: use `.^` element-wise",
-                    b.describe()
+                    "`^` with the exponent {}: use `.^` element-wise",
+                    b.a_describe()
                 ));
             };
             let k = match b {
@@ -518,16 +525,16 @@ pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
                     Ok(acc)
                 }
                 _ => Err(format!(
-                    "`^` of a {}: a square matrix to a constant non-negative Integer power (`.^` is element-wise)",
-                    a.describe()
+                    "`^` of {}: a square matrix to a constant non-negative Integer power (`.^` is element-wise)",
+                    a.a_describe()
                 )),
             }
         }
         _ => Err(format!(
             "`{}` is not defined for arrays ({} and {})",
             op.symbol(),
-            a.describe(),
-            b.describe()
+            a.a_describe(),
+            b.a_describe()
         )),
     }
 }
@@ -549,7 +556,7 @@ pub fn scalars(a: &Value) -> Result<Vec<(Expr, Ty)>, String> {
         .into_iter()
         .map(|e| match e {
             Value::Scalar(x, t) => Ok((x, t)),
-            other => Err(format!("expected numbers, found a {}", other.kind())),
+            other => Err(format!("expected numbers, found {}", other.a_describe())),
         })
         .collect()
 }
@@ -607,12 +614,12 @@ pub fn reduce(func: &str, elems: Vec<(Expr, Ty)>) -> Result<Value, String> {
 /// `transpose(a)`: the first two dimensions swapped.
 pub fn transpose(a: &Value) -> Result<Value, String> {
     let Value::Array(m) = a else {
-        return Err(format!("`transpose` of a {}", a.kind()));
+        return Err(format!("`transpose` of {}", a.a_describe()));
     };
     if m.dims.len() < 2 {
         return Err(format!(
-            "`transpose` of a {}: it needs a matrix",
-            a.describe()
+            "`transpose` of {}: it needs a matrix",
+            a.a_describe()
         ));
     }
     let (n, p) = (m.dims[0], m.dims[1]);

@@ -177,7 +177,7 @@ impl<'a> Flattener<'a> {
                     Value::Scalar(e, t) => xs.push((e, t)),
                     other => {
                         return Err(Diagnostic::error(
-                            format!("`{name}` needs a number, not a {}", other.describe()),
+                            format!("`{name}` needs a number, not {}", other.a_describe()),
                             span,
                             "here",
                         ))
@@ -287,8 +287,8 @@ impl<'a> Flattener<'a> {
                     other => {
                         return Err(Diagnostic::error(
                             format!(
-                                "the format of `String` must be a string, not a {}",
-                                other.kind()
+                                "the format of `String` must be a string, not {}",
+                                other.a_describe()
                             ),
                             e.span,
                             "here",
@@ -312,7 +312,7 @@ impl<'a> Flattener<'a> {
             Value::Text(t) => return Ok(Value::Text(t)),
             other => {
                 return Err(Diagnostic::error(
-                    format!("`String` of a {} is not supported", other.kind()),
+                    format!("`String` of {} is not supported", other.a_describe()),
                     span,
                     "here",
                 ))
@@ -524,7 +524,7 @@ impl<'a> Flattener<'a> {
     fn known_count(&mut self, x: &Value, span: Span, what: &str) -> Result<usize, Diagnostic> {
         let Some(e) = x.scalar() else {
             return Err(Diagnostic::error(
-                format!("{what} must be an Integer, not a {}", x.describe()),
+                format!("{what} must be an Integer, not {}", x.a_describe()),
                 span,
                 "here",
             ));
@@ -583,8 +583,8 @@ impl<'a> Flattener<'a> {
                     let dims = a.dims();
                     if k == 0 || k > dims.len() {
                         return Err(err(format!(
-                            "`size(a, {k})` of a {}: it has {} dimension(s)",
-                            a.describe(),
+                            "`size(a, {k})` of {}: it has {} dimension(s)",
+                            a.a_describe(),
                             dims.len()
                         )));
                     }
@@ -687,8 +687,8 @@ impl<'a> Flattener<'a> {
                 let a = &vals[0].0;
                 if a.dims().iter().filter(|&&d| d > 1).count() > 1 {
                     return Err(err(format!(
-                        "`vector` of a {}: at most one dimension may be larger than 1",
-                        a.describe()
+                        "`vector` of {}: at most one dimension may be larger than 1",
+                        a.a_describe()
                     )));
                 }
                 let elems = a.elements();
@@ -699,8 +699,8 @@ impl<'a> Flattener<'a> {
                 let a = &vals[0].0;
                 if a.dims().iter().any(|&d| d != 1) {
                     return Err(err(format!(
-                        "`scalar` of a {}: every dimension must be 1",
-                        a.describe()
+                        "`scalar` of {}: every dimension must be 1",
+                        a.a_describe()
                     )));
                 }
                 Ok(a.elements().remove(0))
@@ -711,8 +711,8 @@ impl<'a> Flattener<'a> {
                 let dims = a.dims().to_vec();
                 if dims[2..].iter().any(|&d| d != 1) {
                     return Err(err(format!(
-                        "`matrix` of a {}: the dimensions after the second must be 1",
-                        a.describe()
+                        "`matrix` of {}: the dimensions after the second must be 1",
+                        a.a_describe()
                     )));
                 }
                 Ok(array::make(dims[..2].to_vec(), a.elements()))
@@ -744,8 +744,8 @@ impl<'a> Flattener<'a> {
                 let dims = a.dims().to_vec();
                 if dims.len() != 2 || dims[0] != dims[1] {
                     return Err(err(format!(
-                        "`symmetric` of a {}: it needs a square matrix",
-                        a.describe()
+                        "`symmetric` of {}: it needs a square matrix",
+                        a.a_describe()
                     )));
                 }
                 let n = dims[0];
@@ -866,8 +866,8 @@ impl<'a> Flattener<'a> {
             Value::Array(a) if a.dims.len() == 1 => Ok(a.elems.clone()),
             other => Err(Diagnostic::error(
                 format!(
-                    "the range of an iterator must be a vector, not a {}",
-                    other.describe()
+                    "the range of an iterator must be a vector, not {}",
+                    other.a_describe()
                 ),
                 range.span,
                 "here",
@@ -907,9 +907,13 @@ impl<'a> Flattener<'a> {
         ctx: &Ctx<'_>,
     ) -> Result<Value, Diagnostic> {
         let name = func.dotted();
+        // `array(e for i in r)` is the comprehension `{e for i in r}`
+        if name == "array" {
+            return self.comprehension(body, indices, ctx);
+        }
         if !matches!(name.as_str(), "sum" | "product" | "min" | "max") {
             return Err(Diagnostic::error(
-                format!("`{name}(… for …)`: the reductions are sum, product, min and max"),
+                format!("`{name}(… for …)`: the reductions are sum, product, min and max (and `array` the constructor)"),
                 func.span,
                 "here",
             ));
@@ -980,7 +984,7 @@ const MAX_RANGE: usize = 10_000_000;
 /// The scalar elements of a vector.
 fn vector_of(a: &Value) -> Result<Vec<(Expr, Ty)>, String> {
     if a.dims().len() != 1 {
-        return Err(format!("expected a vector, found a {}", a.describe()));
+        return Err(format!("expected a vector, found {}", a.a_describe()));
     }
     array::scalars(a)
 }

@@ -169,9 +169,9 @@ impl<'a> Flattener<'a> {
             }
             (a, b) => Err(Diagnostic::error(
                 format!(
-                    "an equation between a {} and a {}",
-                    a.describe(),
-                    b.describe()
+                    "an equation between {} and {}",
+                    a.a_describe(),
+                    b.a_describe()
                 ),
                 span,
                 "in this equation",
@@ -381,8 +381,8 @@ impl<'a> Flattener<'a> {
             other => {
                 return Err(Diagnostic::error(
                     format!(
-                        "`{name}` is a scalar, but it is given a {}",
-                        other.describe()
+                        "`{name}` is a scalar, but it is given {}",
+                        other.a_describe()
                     ),
                     b.span,
                     "here",
@@ -418,8 +418,8 @@ impl<'a> Flattener<'a> {
                     None => {
                         return Err(Diagnostic::error(
                             format!(
-                                "the value given here is a {}, which has no field `{f}`",
-                                val.describe()
+                                "the value given here is {}, which has no field `{f}`",
+                                val.a_describe()
                             ),
                             b.span,
                             "here",
@@ -434,7 +434,7 @@ impl<'a> Flattener<'a> {
                 } => {
                     if !val.dims().starts_with(dims) {
                         let what = if val.dims().is_empty() {
-                            format!("a {}", val.describe())
+                            val.a_describe()
                         } else {
                             format!("an array of size {}", super::array::shape(val.dims()))
                         };
@@ -520,7 +520,7 @@ impl<'a> Flattener<'a> {
                 "start" | "min" | "max" | "nominal" => {
                     let Some(x) = val.scalar().cloned() else {
                         self.err(Diagnostic::error(
-                            format!("`{attr}` of `{name}` must be a number, not a {}", val.kind()),
+                            format!("`{attr}` of `{name}` must be a number, not {}", val.a_describe()),
                             span,
                             "here",
                         ));
@@ -534,8 +534,16 @@ impl<'a> Flattener<'a> {
                         _ => var.nominal = Some(x),
                     }
                 }
-                "fixed" => match val.scalar().and_then(v::truth) {
-                    Some(f) => self.vars[v].fixed = Some(f),
+                "fixed" => match val.scalar().cloned().and_then(|x| match v::truth(&x) {
+                    Some(t) => Some(Ok(t)),
+                    // (a parameter expression: evaluated now, structural)
+                    None if self.is_parameter_expr(&x) => Some(
+                        self.eval_expr(&x, span, "`fixed`").map(|f| f != 0.0),
+                    ),
+                    None => None,
+                }) {
+                    Some(Ok(f)) => self.vars[v].fixed = Some(f),
+                    Some(Err(d)) => self.err(d),
                     None => self.err(Diagnostic::error(
                         "`fixed` must be `true` or `false`",
                         span,

@@ -21,8 +21,8 @@ impl<'a> Flattener<'a> {
         let Some(x) = v.scalar() else {
             return Err(Diagnostic::error(
                 format!(
-                    "the condition of a conditional component must be a Boolean, not a {}",
-                    v.kind()
+                    "the condition of a conditional component must be a Boolean, not {}",
+                    v.a_describe()
                 ),
                 e.span,
                 "here",

@@ -98,7 +98,7 @@ impl<'a> Flattener<'a> {
                 let a = self.value(operand, ctx)?;
                 array::unary(*op, &a).map_err(|_| {
                     Diagnostic::error(
-                        format!("`{}` cannot be applied to a {}", unop_text(*op), a.describe()),
+                        format!("`{}` cannot be applied to {}", unop_text(*op), a.a_describe()),
                         e.span,
                         "here",
                     )
@@ -113,11 +113,12 @@ impl<'a> Flattener<'a> {
                 // not even be valid for this instance.
                 let mut open: Vec<(Expr, Value)> = Vec::new();
                 let mut chosen = None;
+                let mut taken = Expr::Bool(false);
                 for (c, x) in branches {
                     let cv = self.value(c, ctx)?;
                     let Some(cond) = cv.scalar().cloned() else {
                         return Err(Diagnostic::error(
-                            format!("a condition must be a Boolean, not a {}", cv.kind()),
+                            format!("a condition must be a Boolean, not {}", cv.a_describe()),
                             c.span,
                             "here",
                         ));
@@ -128,12 +129,17 @@ impl<'a> Flattener<'a> {
                             chosen = Some(self.value(x, ctx)?);
                             break;
                         }
-                        None => open.push((cond, self.value(x, ctx)?)),
+                        None => {
+                            let here = v::and(v::not(taken.clone()), cond.clone());
+                            let x = self.reached_under(here, |f| f.value(x, ctx))?;
+                            taken = v::or(taken, cond.clone());
+                            open.push((cond, x));
+                        }
                     }
                 }
                 let mut acc = match chosen {
                     Some(c) => c,
-                    None => self.value(else_, ctx)?,
+                    None => self.reached_under(v::not(taken), |f| f.value(else_, ctx))?,
                 };
                 for (c, x) in open.into_iter().rev() {
                     acc = v::select_value(&c, x, acc)
@@ -205,7 +211,7 @@ impl<'a> Flattener<'a> {
         match self.value(e, ctx)? {
             Value::Scalar(x, t) => Ok((x, t)),
             other => Err(Diagnostic::error(
-                format!("expected a number here, found a {}", other.kind()),
+                format!("expected a number here, found {}", other.a_describe()),
                 e.span,
                 "here",
             )),
@@ -267,9 +273,9 @@ impl<'a> Flattener<'a> {
         let Value::Array(arr) = &val else {
             return Err(Diagnostic::error(
                 format!(
-                    "`{}` is a {}, not an array: it cannot be subscripted",
+                    "`{}` is {}, not an array: it cannot be subscripted",
                     part_text(r, i),
-                    val.describe()
+                    val.a_describe()
                 ),
                 p.name.span,
                 "subscripted here",
@@ -408,8 +414,8 @@ impl<'a> Flattener<'a> {
                 other => {
                     return Err(Diagnostic::error(
                         format!(
-                            "a subscript must be an Integer or a vector of Integers, not a {}",
-                            other.describe()
+                            "a subscript must be an Integer or a vector of Integers, not {}",
+                            other.a_describe()
                         ),
                         e.span,
                         "here",
@@ -475,12 +481,33 @@ impl<'a> Flattener<'a> {
         array::assemble(out_dims, vals).map_err(|m| Diagnostic::error(m, span, "here"))
     }
 
-    /// A run-time check that index `x` lies in `1:n`.
+    /// `f` evaluated where `cond` holds (besides the conditions already
+    /// in [`Flattener::reach`]).
+    pub fn reached_under<T>(
+        &mut self,
+        cond: Expr,
+        f: impl FnOnce(&mut Self) -> Result<T, Diagnostic>,
+    ) -> Result<T, Diagnostic> {
+        self.reach.push(cond);
+        let r = f(self);
+        self.reach.pop();
+        r
+    }
+
+    /// A run-time check that index `x` lies in `1:n`, where the expression
+    /// indexed is reached.
     fn index_check(&mut self, x: &Expr, n: usize, span: Span) {
-        let cond = v::and(
+        let mut cond = v::and(
             v::binary(BinOp::Ge, x.clone(), Expr::Num(1.0)),
             v::binary(BinOp::Le, x.clone(), Expr::Num(n as f64)),
         );
+        let reached = self
+            .reach
+            .iter()
+            .fold(Expr::Bool(true), |acc, c| v::and(acc, c.clone()));
+        if v::truth(&reached) != Some(true) {
+            cond = v::or(v::not(reached), cond);
+        }
         let condition = Expr::Builtin(crate::flat::Builtin::NoEvent, vec![cond]);
         let location = self.lib.sources.location(span);
         self.asserts.push(crate::flat::Assert {

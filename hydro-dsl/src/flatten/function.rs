@@ -626,9 +626,23 @@ impl<'a> Flattener<'a> {
         // assignments need only where this execution is live; assertions
         // also the conditions of the branches they are in
         let guard = ex.live();
-        if v::truth(&ex.guard(path)) == Some(false) {
+        let reached = ex.guard(path);
+        if v::truth(&reached) == Some(false) {
             return Ok(());
         }
+        self.reached_under(reached, |f| f.statement_reached(st, frame, path, ex, guard))
+    }
+
+    /// [`Self::statement`] once it is known to be reached under some
+    /// condition (pushed on [`Flattener::reach`]).
+    fn statement_reached(
+        &mut self,
+        st: &'a ast::Statement,
+        frame: FrameId,
+        path: &Expr,
+        ex: &mut Exec,
+        guard: Expr,
+    ) -> Result<(), Diagnostic> {
         let scope = Scope { node: None, frame };
         match &st.kind {
             StatementKind::Assign { target, value } => {
@@ -1078,9 +1092,9 @@ impl<'a> Flattener<'a> {
         let Value::Array(arr) = cur else {
             return Err(Diagnostic::error(
                 format!(
-                    "`{}` is a {}, not an array with elements to assign",
+                    "`{}` is {}, not an array with elements to assign",
                     p.name.name,
-                    cur.describe()
+                    cur.a_describe()
                 ),
                 p.name.span,
                 "assigned here",
@@ -1131,8 +1145,8 @@ impl<'a> Flattener<'a> {
         } else {
             if !val.dims().starts_with(&sel) {
                 return Err(err(format!(
-                    "a {} assigned to elements of size {}",
-                    val.describe(),
+                    "{} assigned to elements of size {}",
+                    val.a_describe(),
                     super::array::shape(&sel)
                 )));
             }
@@ -1241,8 +1255,8 @@ impl<'a> Flattener<'a> {
             Some((other, s)) => {
                 return Err(Diagnostic::error(
                     format!(
-                        "the message of an assertion must be a string, not a {}",
-                        other.kind()
+                        "the message of an assertion must be a string, not {}",
+                        other.a_describe()
                     ),
                     s,
                     "here",
@@ -1365,9 +1379,9 @@ fn check_size(
         .collect();
     Err(Diagnostic::error(
         format!(
-            "`{name}` is declared of size [{}], but it is given a {}",
+            "`{name}` is declared of size [{}], but it is given {}",
             want.join(", "),
-            val.describe()
+            val.a_describe()
         ),
         span,
         "here",

@@ -870,6 +870,15 @@ impl<'a> Flattener<'a> {
                             ));
                         }
                     }
+                    if let Some(why) = super::annotation::obsolete_of(lib, id) {
+                        let full = &lib.class(id).full_name;
+                        let mut w =
+                            Diagnostic::warning(format!("`{full}` is obsolete"), span, "used here");
+                        if !why.is_empty() {
+                            w = w.with_help(why);
+                        }
+                        self.err(w);
+                    }
                     let node = self.new_instance(Some(parent), path, id, d.connector, false);
                     let frame = self.frame(id, Some(node), cparent);
                     self.register_body(node, id, frame, &m, pre);
@@ -1034,10 +1043,15 @@ impl<'a> Flattener<'a> {
                             frame: sframe,
                         },
                     };
-                    let own = modification
+                    let mut own = modification
                         .as_ref()
                         .map(|cm| Mod::from_class_mod(cm, scope))
                         .unwrap_or_default();
+                    // (a type's modification is of each element of an
+                    // array declared of it)
+                    if dims.is_empty() {
+                        own.set_each();
+                    }
                     m = merge(m, own, None, &mut self.diags);
                     type_dims.extend(dims.iter().map(|d| (d, scope)));
                     if causality.is_some() {

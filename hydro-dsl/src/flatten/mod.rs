@@ -83,7 +83,7 @@ pub fn check_component(lib: &Library, root: &str) -> Vec<Diagnostic> {
         ..Options::default()
     };
     match flatten_with(lib, root, &opts) {
-        Ok(_) => Vec::new(),
+        Ok(m) => m.warnings,
         Err(d) => d,
     }
 }
@@ -125,13 +125,14 @@ pub fn flatten_with(
         .with_help("simulate a model that extends it")]);
     }
     let mut f = Flattener::new(lib, opts);
-    let model = f.run(id, root);
+    let mut model = f.run(id, root);
     let mut diags = std::mem::take(&mut f.diags);
     dedupe(&mut diags);
     if diags.iter().any(|d| d.is_error()) {
         return Err(diags);
     }
     balance::check(&model, class.def.name.span, opts.as_component)?;
+    model.warnings = diags;
     Ok(model)
 }
 
@@ -216,6 +217,10 @@ pub(crate) struct Flattener<'a> {
     /// The values of bindings shared by the elements of arrays, by
     /// expression and scope.
     pub binding_cache: HashMap<(usize, Option<NodeId>, FrameId), value::Value>,
+    /// The conditions under which the expression being evaluated is
+    /// reached (branches of if-expressions, guards of statements in
+    /// functions): a run-time check made there holds only where it is.
+    pub reach: Vec<crate::flat::Expr>,
 }
 
 impl<'a> Flattener<'a> {
@@ -245,6 +250,7 @@ impl<'a> Flattener<'a> {
             root: 0,
             chain_rule: Vec::new(),
             binding_cache: HashMap::new(),
+            reach: Vec::new(),
         }
     }
 
@@ -265,6 +271,7 @@ impl<'a> Flattener<'a> {
             enums: std::mem::take(&mut self.enums),
             chain_rule: std::mem::take(&mut self.chain_rule),
             experiment: annotation::experiment_of(self.lib, id),
+            warnings: Vec::new(),
         }
     }
 

@@ -180,6 +180,14 @@ impl<'a> Mod<'a> {
         m
     }
 
+    /// Mark the arguments of this modification `each`: they apply to
+    /// each element of an array as they stand.
+    pub fn set_each(&mut self) {
+        for (_, a) in &mut self.args {
+            a.each = true;
+        }
+    }
+
     /// The names this modification modifies (attributes included).
     pub fn names(&self) -> impl Iterator<Item = (&str, &Mod<'a>)> {
         self.args.iter().map(|(n, m)| (n.as_str(), m))

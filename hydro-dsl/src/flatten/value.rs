@@ -261,9 +261,9 @@ pub fn select_value(c: &Expr, a: Value, b: Value) -> Result<Value, String> {
             super::array::select_arrays(c, &other, &y)
         }
         (a, b) => Err(format!(
-            "the two branches give a {} and a {}, which cannot be chosen between at run time",
-            a.describe(),
-            b.describe()
+            "the two branches give {} and {}, which cannot be chosen between at run time",
+            a.a_describe(),
+            b.a_describe()
         )),
     }
 }

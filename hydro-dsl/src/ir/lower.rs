@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use crate::analysis::{Sorted, Step, Unknown};
 use crate::ast::{BinOp, UnOp};
 use crate::diagnostic::Diagnostic;
-use crate::flat::{BaseType, Builtin, CheckKind, Expr, FlatModel, MessagePart, VarId, Variability};
+use crate::flat::{Builtin, CheckKind, Expr, FlatModel, MessagePart, VarId, Variability};
 
 use super::events::time_threshold;
 use super::init::initial_unknowns;
@@ -372,12 +372,14 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     }
     // Outputs: every unknown variable, in declaration order.
     let mut outputs = Vec::new();
+    let mut output_types = Vec::new();
     for v in m.unknowns() {
         if m.vars[v].hidden {
             continue;
         }
         if let Some(&r) = l.reg.get(&Unknown::Var(v)) {
             outputs.push((m.vars[v].name.clone(), r));
+            output_types.push(m.vars[v].ty);
         }
     }
     // Initial equations. `x = <parameters>` for a state x sets its start;
@@ -524,10 +526,6 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
                 .map(|e| renumber(m, e, &l.param_index)),
             Unknown::Der(_) => None,
         })
-        .collect();
-    let output_types = outputs
-        .iter()
-        .map(|(name, _)| m.var_index(name).map_or(BaseType::Real, |v| m.vars[v].ty))
         .collect();
     Ok(Tape {
         checks,

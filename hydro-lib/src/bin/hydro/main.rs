@@ -329,14 +329,21 @@ fn check_classes(path: &std::path::Path, dirs: &[PathBuf], color: bool) -> ExitC
     // a problem of a class several models use is reported once
     let mut seen = std::collections::HashSet::new();
     diags.retain(|d| seen.insert((d.message.clone(), d.primary.span)));
+    let errors = diags.iter().filter(|d| d.is_error()).count();
     if !diags.is_empty() {
         say_raw!("{}", diagnostic::render_all(&diags, &lib.sources, color));
-        say!(
-            "{}: {} error(s)",
-            path.display(),
-            diags.iter().filter(|d| d.is_error()).count()
-        );
+    }
+    if errors > 0 {
+        say!("{}: {errors} error(s)", path.display());
         return ExitCode::from(1);
+    }
+    let warned = diags.len();
+    if warned > 0 {
+        say!(
+            "{}: ok ({checked} model(s) checked, {warned} warning(s))",
+            path.display()
+        );
+        return ExitCode::SUCCESS;
     }
     say!("{}: ok ({checked} model(s) checked)", path.display());
     ExitCode::SUCCESS
@@ -459,7 +466,13 @@ fn compile_with_sets(
             ExitCode::from(1)
         })
     };
-    let (mut model, mut flat, _lib) = compile(&flatten::Options::default())?;
+    let (mut model, mut flat, lib) = compile(&flatten::Options::default())?;
+    if !flat.warnings.is_empty() {
+        say_raw!(
+            "{}",
+            diagnostic::render_all(&flat.warnings, &lib.sources, color)
+        );
+    }
     let structural = structural_sets(&model, model_name, sets).map_err(|msg| {
         say!("error: {msg}");
         ExitCode::from(1)

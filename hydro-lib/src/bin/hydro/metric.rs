@@ -84,10 +84,12 @@ fn flat_name(r: &hydro::dsl::ast::ComponentRef) -> Result<String, String> {
                         kind: ExprKind::Integer(i),
                         ..
                     }) => idx.push(i.to_string()),
-                    _ => return Err(format!(
+                    _ => {
+                        return Err(format!(
                         "`{}`: the subscripts of a variable in a metric must be Integer literals",
                         r.dotted()
-                    )),
+                    ))
+                    }
                 }
             }
             s.push_str(&format!("[{}]", idx.join(",")));

@@ -58,8 +58,13 @@ pub fn quantity_of_unit(unit: Option<&str>) -> Quantity {
 
 /// The SI unit guessed from a variable's last name segment (for CSV files,
 /// which carry no units): `p`, `ps*`, `p_*` pressure; `x`, `xs`, `s`
-/// displacement; `v`, `vs` velocity; `q`, `Q*` flow; `F*`, `f` force.
+/// displacement; `v`, `vs` velocity; `q`, `Q*` flow; `F*`, `f` force. The
+/// subscripts of an array element do not count (`pipe.p[3]` is a pressure).
 pub fn unit_from_name(name: &str) -> Option<&'static str> {
+    let name = match name.strip_suffix(']').and_then(|s| s.rfind('[')) {
+        Some(open) => &name[..open],
+        None => name,
+    };
     let last = name.rsplit('.').next().unwrap_or(name);
     if last == "p" || last.starts_with("ps") || last.starts_with("p_") {
         Some("Pa")
@@ -330,6 +335,11 @@ mod tests {
             ("cylA.flange.f", Some("N")),
             ("pump.eta_v", None),
             ("setting.y", None),
+            ("pipe.p[3]", Some("Pa")),
+            ("pipe.q[51]", Some("m3/s")),
+            ("cyl[2].x", Some("m")),
+            ("x[2]", Some("m")),
+            ("A[1,2]", None),
         ] {
             assert_eq!(unit_from_name(name), unit, "{name}");
         }
