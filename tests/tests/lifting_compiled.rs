@@ -87,9 +87,31 @@ fn right_hand_sides_agree_at_many_states() {
 fn compiled_jacobian_matches_finite_differences() {
     let m = compiled("Fig16");
     let n = m.n_states();
-    let x: Vec<f64> = vec![
-        7e6, 6.1e6, 5.2e6, 3e-4, 1e-3, 4e6, 0.1, 0.04, 3e6, 0.09, 0.05,
+    // a state away from the switching points, given by name (the order of
+    // the states is the compiler's)
+    let at = [
+        ("supply.p", 7e6),
+        ("divider.psA", 6.1e6),
+        ("divider.psB", 5.2e6),
+        ("divider.xs", 3e-4),
+        ("divider.vs", 1e-3),
+        ("cylA.p", 4e6),
+        ("cylA.x", 0.1),
+        ("cylA.v", 0.04),
+        ("cylB.p", 3e6),
+        ("cylB.x", 0.09),
+        ("cylB.v", 0.05),
     ];
+    assert_eq!(n, at.len());
+    let x: Vec<f64> = (0..n)
+        .map(|i| {
+            let name = m.state_name(i);
+            at.iter()
+                .find(|(s, _)| *s == name)
+                .unwrap_or_else(|| panic!("a state {name}"))
+                .1
+        })
+        .collect();
     let mut modes = vec![false; m.n_zero_crossings()];
     m.initial_modes(1.0, &x, &[], &mut modes);
     let mut jac = vec![0.0; n * n];
