@@ -805,3 +805,75 @@ fn check_reports_unsupported_constructs_per_model_and_accepts_required_parameter
         .args(["--model", "Uses", "--t-end", "0.1"]));
     assert_eq!(o.code, 0, "{}", o.stderr);
 }
+
+#[test]
+fn array_elements_are_named_as_modelica_names_them_everywhere() {
+    let file = format!("{IDIOMS}/arrays.hyd");
+    let base = [
+        "simulate",
+        file.as_str(),
+        "--model",
+        "ArrayFunctions",
+        "--t-end",
+        "1",
+        "--dt",
+        "0.5",
+    ];
+    // a matrix element's name has a comma: quoted in the header (RFC 4180),
+    // and --vars splits only outside brackets
+    let o = run(hydro()
+        .args(base)
+        .args(["--vars", "M[1,2],M[2,1],p", "--set", "c[2]=5"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let header = o.stdout.lines().next().unwrap_or("");
+    assert_eq!(header, r#"time,"M[1,2]","M[2,1]",p"#);
+    // an element of a parameter vector set: p = 1 + 5 t + 0.5 t^2 + 3 t^3
+    let last = o.stdout.lines().last().unwrap_or("");
+    assert_eq!(last, "1,1,2,9.5");
+    // an element that is not there
+    let o = run(hydro().args(base).args(["--set", "c[7]=5"]));
+    assert_eq!(o.code, 1);
+    assert!(o.stderr.contains("c[7]"), "{}", o.stderr);
+    // sweeps vary an element and take metrics of elements
+    let o = run(hydro().args([
+        "sweep",
+        &file,
+        "--model",
+        "ArrayFunctions",
+        "--t-end",
+        "1",
+        "--dt",
+        "0.5",
+        "--vary",
+        "c[1]=0:2:3",
+        "--metric",
+        "final(M[1,2])",
+        "--metric",
+        "max(s[4])",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let table = o.stdout.lines().collect::<Vec<_>>();
+    assert_eq!(
+        table[0],
+        r#"run,c[1],"final(M[1,2])",max(s[4]),status,message"#
+    );
+    // final(M[1,2]) = c[1]; max(s[4]) = sum(c) at t = 1 = c[1] + 1.5
+    for (k, row) in table[1..].iter().enumerate() {
+        let cells: Vec<f64> = row
+            .split(',')
+            .skip(1)
+            .take(3)
+            .map(|x| x.parse().expect("a number"))
+            .collect();
+        assert_eq!(cells, vec![k as f64, k as f64, k as f64 + 1.5], "{row}");
+    }
+    // an array size is structural: --set translates the model anew
+    let o = run(hydro().args([
+        "simulate", &file, "--model", "HeatRod", "--set", "n=4", "--t-end", "1", "--dt", "1",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(
+        o.stdout.lines().next().unwrap_or(""),
+        "time,T[1],T[2],T[3],T[4],E,T_max"
+    );
+}

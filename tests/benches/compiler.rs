@@ -19,6 +19,11 @@
 //! does, so that every entry point the solver calls is compiled.
 //! `HYD_BENCH_RUSTC=parts` builds only the split form, and
 //! `HYD_BENCH_RUSTC_REPS=r` keeps the fastest of r builds of each crate.
+//!
+//! The models also include `Hydro.Lines.Pipe` lines of N = 10, 100 and 1000
+//! segments (arrays scalarised: 2N states), whose rustc times show how the
+//! generated code grows with an array's size. `HYD_BENCH_ONLY=Pipe` keeps
+//! the models whose name starts so.
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -28,6 +33,23 @@ use hydro::interpreted::InterpretedModel;
 use hydro::Model;
 use hydro_dsl::library::Library;
 use hydro_dsl::{analysis, codegen, flatten, ir};
+
+/// A pressure step into a closed line of `n` segments (arrays of size n).
+fn pipe(n: usize) -> String {
+    format!(
+        "model Pipe{n} \"A pressure step into a closed line of {n} segments\"\n  \
+         Hydro.Blocks.Step step(height = 1e6, offset = 0, startTime = 1e-3);\n  \
+         Hydro.Sources.PressureSource source;\n  \
+         Hydro.Lines.Pipe pipe(L = 10, d = 0.02, n = {n}, modelStructure = Hydro.Types.ModelStructure.a_vb);\n\
+         equation\n  connect(step.y, source.p_in);\n  connect(source.port, pipe.port_a);\nend Pipe{n};\n"
+    )
+}
+
+/// Calls per timing of f and of the dense Jacobian: fewer for a large
+/// model, so that each timing takes a comparable while.
+fn calls_for(ops: usize, unknowns: usize) -> usize {
+    (4_000_000 / (ops + unknowns * unknowns).max(1)).clamp(5, 20_000)
+}
 
 /// A cascade of `n - 1` dividers feeding `n` cylinders (n a power of two).
 fn chain(n: usize) -> String {
@@ -153,6 +175,12 @@ fn main() {
         let n = 1usize << k;
         models.push((format!("Chain{n}"), Some(chain(n))));
     }
+    for n in [10, 100, 1000] {
+        models.push((format!("Pipe{n}"), Some(pipe(n))));
+    }
+    if let Ok(only) = std::env::var("HYD_BENCH_ONLY") {
+        models.retain(|(name, _)| name.starts_with(&only));
+    }
     // With HYD_BENCH_RUSTC: each model's code in parts and as one function per
     // entry point, for rustc to build both in this run.
     let part_size = std::env::var("HYD_BENCH_PART_SIZE")
@@ -186,7 +214,9 @@ fn main() {
         let total = t_parse + t_flat + t_sort + t_lower + t_gen;
         let eqs = flat.equations.len();
         let interp = InterpretedModel::new(tape.clone());
-        let (f_i, j_i) = eval_times(&interp, 2000);
+        let unknowns = tape.n_states + tape.n_alg;
+        let calls = calls_for(tape.ops.len(), unknowns);
+        let (f_i, j_i) = eval_times(&interp, calls.min(2000));
         // With HYD_BENCH_DUMP=<dir>: the generated code (as hydro_model! emits
         // it), one file per model, for inspection (`rustc --emit=llvm-ir`).
         if let Ok(dir) = std::env::var("HYD_BENCH_DUMP") {
@@ -210,6 +240,7 @@ fn main() {
                     usize::MAX,
                 )),
                 ops: tape.ops.len(),
+                calls,
                 f_i,
                 j_i,
             });
@@ -269,6 +300,8 @@ struct Generated {
     parts: String,
     whole: String,
     ops: usize,
+    /// Calls per timing in the native binary.
+    calls: usize,
     f_i: f64,
     j_i: f64,
 }
@@ -311,7 +344,7 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
         }
         Some(best)
     };
-    let make = |name: &str, code: &str| -> std::path::PathBuf {
+    let make = |name: &str, code: &str, calls: usize| -> std::path::PathBuf {
         let dir = work.join(name.to_lowercase());
         let _ = std::fs::create_dir_all(dir.join("src"));
         let _ = std::fs::write(
@@ -323,7 +356,7 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
             ),
         );
         let main = format!(
-            "{code}\nfn main() {{\n    use hydro::Model;\n    let m = Bench::default();\n    let (n, na) = (m.n_states(), m.n_algebraic());\n    let mut x = vec![0.0; n];\n    let mut z = vec![0.0; na];\n    m.start(&mut x, &mut z);\n    for (i, v) in x.iter_mut().enumerate() {{ *v += 1e-3 * (i as f64 + 1.0); }}\n    let mut modes = vec![false; m.n_zero_crossings()];\n    m.initial_modes(0.1, &x, &z, &mut modes);\n    let (mut dx, mut res) = (vec![0.0; n], vec![0.0; na]);\n    let mut jac = vec![0.0; (n + na) * (n + na)];\n    let calls = 20000;\n    let mut best_f = f64::INFINITY;\n    let mut best_j = f64::INFINITY;\n    for _ in 0..5 {{\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.eval(0.1, std::hint::black_box(&x), &z, &modes, &mut dx, &mut res); std::hint::black_box(&dx); }}\n        best_f = best_f.min(t.elapsed().as_secs_f64() / calls as f64);\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.jacobian_dense(0.1, std::hint::black_box(&x), &z, &modes, &mut jac); std::hint::black_box(&jac); }}\n        best_j = best_j.min(t.elapsed().as_secs_f64() / calls as f64);\n    }}\n    println!(\"{{}} {{}}\", best_f, best_j);\n    // as a user crate does: the solver drives every entry point, so all of\n    // them are compiled (a main that only timed f and the Jacobian let rustc\n    // drop the outputs, the zero crossings and the initialization)\n    let opts = hydro::SimulationOptions {{ t_end: 1e-4, ..Default::default() }};\n    let steps = match hydro::simulate(&m, &opts) {{ Ok(r) => r.stats.steps, Err((_, r)) => r.stats.steps }};\n    std::hint::black_box(steps);\n}}\n"
+            "{code}\nfn main() {{\n    use hydro::Model;\n    let m = Bench::default();\n    let (n, na) = (m.n_states(), m.n_algebraic());\n    let mut x = vec![0.0; n];\n    let mut z = vec![0.0; na];\n    m.start(&mut x, &mut z);\n    for (i, v) in x.iter_mut().enumerate() {{ *v += 1e-3 * (i as f64 + 1.0); }}\n    let mut modes = vec![false; m.n_zero_crossings()];\n    m.initial_modes(0.1, &x, &z, &mut modes);\n    let (mut dx, mut res) = (vec![0.0; n], vec![0.0; na]);\n    let mut jac = vec![0.0; (n + na) * (n + na)];\n    let calls = {calls};\n    let mut best_f = f64::INFINITY;\n    let mut best_j = f64::INFINITY;\n    for _ in 0..5 {{\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.eval(0.1, std::hint::black_box(&x), &z, &modes, &mut dx, &mut res); std::hint::black_box(&dx); }}\n        best_f = best_f.min(t.elapsed().as_secs_f64() / calls as f64);\n        let t = std::time::Instant::now();\n        for _ in 0..calls {{ m.jacobian_dense(0.1, std::hint::black_box(&x), &z, &modes, &mut jac); std::hint::black_box(&jac); }}\n        best_j = best_j.min(t.elapsed().as_secs_f64() / calls as f64);\n    }}\n    println!(\"{{}} {{}}\", best_f, best_j);\n    // as a user crate does: the solver drives every entry point, so all of\n    // them are compiled (a main that only timed f and the Jacobian let rustc\n    // drop the outputs, the zero crossings and the initialization)\n    let opts = hydro::SimulationOptions {{ t_end: 1e-4, ..Default::default() }};\n    let steps = match hydro::simulate(&m, &opts) {{ Ok(r) => r.stats.steps, Err((_, r)) => r.stats.steps }};\n    std::hint::black_box(steps);\n}}\n"
         );
         let _ = std::fs::write(dir.join("src/main.rs"), main);
         dir
@@ -332,7 +365,7 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
     let Some(first) = generated.first() else {
         return;
     };
-    let warm = make(&format!("{}-warmup", first.name), &first.parts);
+    let warm = make(&format!("{}-warmup", first.name), &first.parts, first.calls);
     if build(&warm).is_none() {
         println!("\n(cargo build of the generated code failed: no rustc figures)");
         return;
@@ -377,11 +410,11 @@ fn rustc_times(generated: &[Generated], part_size: usize) {
     for g in generated {
         let split = format!("{}-parts", g.name);
         let one = format!("{}-one", g.name);
-        let t_split = build(&make(&split, &g.parts));
+        let t_split = build(&make(&split, &g.parts, g.calls));
         let t_one = if parts_only {
             Some(f64::NAN)
         } else {
-            build(&make(&one, &g.whole))
+            build(&make(&one, &g.whole, g.calls))
         };
         let (Some(t_split), Some(t_one)) = (t_split, t_one) else {
             println!("  {:<10} build failed", g.name);

@@ -191,6 +191,8 @@ mod rigs {
     hydro::hydro_model!(CylinderOnStop = Hydro.Examples.CylinderOnStop from "../models/Hydro/Examples/CylinderOnStop.hyd");
     hydro::hydro_model!(DividerStatic = Hydro.Examples.DividerStatic from "../models/Hydro/Examples/DividerStatic.hyd");
     hydro::hydro_model!(LiftAndLower = Hydro.Examples.LiftAndLower from "../models/Hydro/Examples/LiftAndLower.hyd");
+    hydro::hydro_model!(PipeWave = Hydro.Examples.PipeWave from "../models/Hydro/Examples/PipeWave.hyd");
+    hydro::hydro_model!(LiftingSystemPipe from "../models/lifting_system.hyd");
 }
 
 #[test]
@@ -230,6 +232,12 @@ fn native_and_interpreted_agree_on_every_example_model() {
         &rigs::LiftAndLower::default(),
         2.0,
     );
+    agree("Hydro.Examples.PipeWave", &rigs::PipeWave::default(), 0.05);
+    agree(
+        "LiftingSystemPipe",
+        &rigs::LiftingSystemPipe::default(),
+        2.0,
+    );
 }
 
 mod data {
@@ -248,6 +256,11 @@ mod data {
     hydro::hydro_model!(UsesMyLib from "tests/data/uses_mylib.hyd");
     hydro::hydro_model!(ImportForms from "tests/data/uses_mylib.hyd");
     hydro::hydro_model!(Pulses from "tests/data/pulses.hyd");
+    hydro::hydro_model!(StateSpace from "idioms/arrays.hyd");
+    hydro::hydro_model!(HeatRod from "idioms/arrays.hyd");
+    hydro::hydro_model!(Robertson from "idioms/arrays.hyd");
+    hydro::hydro_model!(SegmentedLine from "idioms/arrays.hyd");
+    hydro::hydro_model!(ArrayFunctions from "idioms/arrays.hyd");
 }
 
 /// The models of the test data, as the other tests use them.
@@ -281,6 +294,12 @@ fn native_and_interpreted_agree_on_the_test_data_models() {
     agree_in(f, "ImportForms", &data::ImportForms::default(), 1.0);
     let f = Some("tests/data/pulses.hyd");
     agree_in(f, "Pulses", &data::Pulses::default(), 1.0);
+    let f = Some("idioms/arrays.hyd");
+    agree_in(f, "StateSpace", &data::StateSpace::default(), 3.0);
+    agree_in(f, "HeatRod", &data::HeatRod::default(), 20.0);
+    agree_in(f, "Robertson", &data::Robertson::default(), 40.0);
+    agree_in(f, "SegmentedLine", &data::SegmentedLine::default(), 5.0);
+    agree_in(f, "ArrayFunctions", &data::ArrayFunctions::default(), 1.0);
 }
 
 // A slice shorter than the `Model` contract asks for is the caller's bug:

@@ -444,3 +444,215 @@ fn run_native<M: Model>(m: &M, t_end: f64, dt: f64) -> Trajectory {
         Err((e, _)) => panic!("the run fails: {e}"),
     }
 }
+
+// ---------------------------------------------------------------- arrays
+
+use nalgebra::{DMatrix, DVector};
+
+/// The solution of der(x) = M x + b from x0 at t: e^{Mt} x0 + M^-1 (e^{Mt} - I) b.
+fn linear_solution(m: &DMatrix<f64>, b: &DVector<f64>, x0: &DVector<f64>, t: f64) -> DVector<f64> {
+    let e = (m * t).exp();
+    let n = m.nrows();
+    let forced = m
+        .clone()
+        .lu()
+        .solve(&((&e - DMatrix::identity(n, n)) * b))
+        .expect("M is invertible");
+    &e * x0 + forced
+}
+
+/// The largest deviation of columns `names` from the linear solution, over
+/// the output instants, relative to `scale`.
+fn linear_deviation(
+    traj: &Trajectory,
+    names: &[String],
+    m: &DMatrix<f64>,
+    b: &DVector<f64>,
+    x0: &DVector<f64>,
+) -> f64 {
+    let cols: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| traj.column(n).unwrap_or_else(|| panic!("no column {n}")))
+        .collect();
+    let mut worst = 0.0f64;
+    for (k, &t) in traj.t.iter().enumerate() {
+        let x = linear_solution(m, b, x0, t);
+        for (i, c) in cols.iter().enumerate() {
+            worst = worst.max((c[k] - x[i]).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn a_state_space_model_with_matrices_follows_its_matrix_exponential() {
+    let m = compile("arrays.hyd", "StateSpace");
+    let traj = run(&m, 3.0, 0.05, 1e-9);
+    let a = DMatrix::from_row_slice(3, 3, &[-1.0, 2.0, 0.0, -2.0, -1.0, 0.5, 0.0, 0.0, -3.0]);
+    let b = DVector::from_vec(vec![0.0, 2.0, 4.0]); // B u
+    let x0 = DVector::from_vec(vec![1.0, 0.0, -1.0]);
+    let names: Vec<String> = (1..=3).map(|i| format!("x[{i}]")).collect();
+    let dev = linear_deviation(&traj, &names, &a, &b, &x0);
+    assert!(dev < 1e-6, "x deviates from e^(At) by {dev}");
+    // y = C x
+    let (x1, x3, y) = (
+        traj.column("x[1]").expect("x[1]"),
+        traj.column("x[3]").expect("x[3]"),
+        traj.column("y[1]").expect("y[1]"),
+    );
+    for k in 0..traj.len() {
+        assert!((y[k] - (x1[k] + x3[k])).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn a_heat_rod_of_for_equations_follows_its_matrix_exponential() {
+    let mut m = compile("arrays.hyd", "HeatRod");
+    let traj = run(&m, 20.0, 0.5, 1e-9);
+    let rod = |n: usize, alpha: f64, t_left: f64| {
+        let k = alpha * (n as f64).powi(2); // alpha/dx^2 with L = 1
+        let mut a = DMatrix::zeros(n, n);
+        for i in 0..n {
+            a[(i, i)] = if i == n - 1 { -k } else { -2.0 * k };
+            if i > 0 {
+                a[(i, i - 1)] = k;
+            }
+            if i + 1 < n {
+                a[(i, i + 1)] = k;
+            }
+        }
+        let mut b = DVector::zeros(n);
+        b[0] = k * t_left;
+        (a, b)
+    };
+    let (a, b) = rod(10, 1e-2, 100.0);
+    let names: Vec<String> = (1..=10).map(|i| format!("T[{i}]")).collect();
+    let dev = linear_deviation(&traj, &names, &a, &b, &DVector::zeros(10));
+    assert!(dev < 1e-4, "T deviates from the exponential by {dev} K");
+    // the reductions: E = sum(T) dx, T_max = max(T) (the cell next to the
+    // held end, as heat flows from it)
+    let last = linear_solution(&a, &b, &DVector::zeros(10), 20.0);
+    let e = traj.last("E").expect("E");
+    assert!((e - last.sum() * 0.1).abs() < 1e-5, "E = {e}");
+    assert!((traj.last("T_max").expect("T_max") - last.max()).abs() < 1e-4);
+    // the held temperature is a parameter as any other
+    hydro::model::set_parameter_by_name(&mut m, "T_left", 50.0).expect("settable");
+    let traj = run(&m, 20.0, 0.5, 1e-9);
+    let (a, b) = rod(10, 1e-2, 50.0);
+    assert!(linear_deviation(&traj, &names, &a, &b, &DVector::zeros(10)) < 1e-4);
+}
+
+#[test]
+fn the_size_of_a_rod_is_structural_and_a_new_one_translates_anew() {
+    let m = compile("arrays.hyd", "HeatRod");
+    let i = m.parameter_index("n").expect("a parameter");
+    assert!(m.parameter_is_structural(i));
+    assert_eq!(m.n_states(), 10);
+    let options = Options {
+        overrides: vec![("n".into(), 25.0)],
+        ..Options::default()
+    };
+    let m = compile_with("arrays.hyd", "HeatRod", &options);
+    assert_eq!(m.n_states(), 25);
+    let traj = run(&m, 5.0, 0.5, 1e-9);
+    assert!(traj.column("T[25]").is_some());
+}
+
+#[test]
+fn robertson_written_with_a_vector_matches_the_published_reference() {
+    let m = compile("arrays.hyd", "Robertson");
+    let traj = run(&m, 40.0, 4.0, 1e-10);
+    // Hairer and Wanner, Solving ODEs II; the same values in the test set
+    // of Mazzia and Magherini (ROBER at t = 40)
+    let want = [0.715_827_068_7, 9.185_534_765e-6, 0.284_163_745_7];
+    for (i, w) in want.iter().enumerate() {
+        let got = traj.last(&format!("y[{}]", i + 1)).expect("a column");
+        assert!(
+            (got - w).abs() <= 2e-6 * w,
+            "y[{}] = {got}, the reference {w}",
+            i + 1
+        );
+    }
+    // the mass is conserved: sum(y) = 1
+    assert!(deviation(&traj, "total", |_| 1.0) < 1e-9);
+}
+
+#[test]
+fn a_line_of_arrays_of_components_follows_its_matrix_exponential() {
+    let m = compile("arrays.hyd", "SegmentedLine");
+    let traj = run(&m, 5.0, 0.05, 1e-9);
+    // the states [q_1..q_n, p_1..p_n]: L dq_i = p_(i-1) - p_i - R q_i
+    // (p_0 = 1, the source), C_i dp_i = q_i - q_(i+1) (q_(n+1) = 0)
+    let (n, l, r) = (8usize, 1.0, 2.0);
+    let c: Vec<f64> = (0..n)
+        .map(|i| 1e-3 + (2e-3 - 1e-3) * i as f64 / (n - 1) as f64)
+        .collect();
+    let mut a = DMatrix::zeros(2 * n, 2 * n);
+    let mut b = DVector::zeros(2 * n);
+    for i in 0..n {
+        a[(i, i)] = -r / l;
+        a[(i, n + i)] = -1.0 / l;
+        if i > 0 {
+            a[(i, n + i - 1)] = 1.0 / l;
+        }
+        a[(n + i, i)] = 1.0 / c[i];
+        if i + 1 < n {
+            a[(n + i, i + 1)] = -1.0 / c[i];
+        }
+    }
+    b[0] = 1.0 / l;
+    let mut names: Vec<String> = (1..=n).map(|i| format!("b[{i}].q")).collect();
+    names.extend((1..=n).map(|i| format!("c[{i}].p")));
+    let dev = linear_deviation(&traj, &names, &a, &b, &DVector::zeros(2 * n));
+    assert!(
+        dev < 1e-5,
+        "the line deviates from the exponential by {dev}"
+    );
+    // the connections: b[i].b and c[i].port share one pressure, and the
+    // flow of each set sums to zero
+    for i in 1..n {
+        let pb = traj.column(&format!("b[{i}].b.p")).expect("b.p");
+        let pc = traj.column(&format!("c[{i}].port.p")).expect("port.p");
+        let pa = traj.column(&format!("b[{}].a.p", i + 1)).expect("a.p");
+        assert_eq!(pb, pc);
+        assert_eq!(pb, pa);
+    }
+}
+
+#[test]
+fn functions_loop_over_arrays_and_assign_elements_and_slices() {
+    let m = compile("arrays.hyd", "ArrayFunctions");
+    let traj = run(&m, 1.0, 0.05, 1e-8);
+    let c = [1.0, -2.0, 0.5, 3.0];
+    assert!(
+        deviation(&traj, "p", |t| c[0]
+            + c[1] * t
+            + c[2] * t * t
+            + c[3] * t.powi(3))
+            < 1e-12
+    );
+    for i in 0..4 {
+        let want = |t: f64| c[..=i].iter().sum::<f64>() * t;
+        assert!(deviation(&traj, &format!("s[{}]", i + 1), want) < 1e-12);
+        assert!(deviation(&traj, &format!("ramp[{}]", i + 1), |t| (i + 1) as f64 * t) < 1e-12);
+    }
+    for i in 0..5 {
+        let want = |t: f64| {
+            let mut v = [3.0 * t, 1.0, -t, 2.0, 0.5];
+            v.sort_by(f64::total_cmp);
+            v[i]
+        };
+        assert!(deviation(&traj, &format!("sorted[{}]", i + 1), want) < 1e-12);
+    }
+    assert!(deviation(&traj, "y[1]", |t| t + 2.0 - 3.0) < 1e-12);
+    assert!(deviation(&traj, "y[2]", |t| 4.0 * t + 5.0 - 6.0) < 1e-12);
+    for (i, k) in [1.0, 2.0, 4.0, 5.0].iter().enumerate() {
+        assert!(deviation(&traj, &format!("e[{}]", i + 1), |t| k * t) < 1e-12);
+    }
+    assert!(deviation(&traj, "squares", |_| c.iter().map(|x| x * x).sum()) < 1e-12);
+    // a matrix of variables and parameters, named by its two subscripts
+    assert!(deviation(&traj, "M[1,1]", |t| t) == 0.0);
+    assert!(deviation(&traj, "M[1,2]", |_| c[0]) == 0.0);
+    assert!(deviation(&traj, "M[2,1]", |t| 2.0 * t) < 1e-15);
+    assert!(deviation(&traj, "M[2,2]", |_| c[1]) == 0.0);
+}

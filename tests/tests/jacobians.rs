@@ -179,10 +179,18 @@ fn every_model_jacobian_matches_finite_differences() {
             .map(|(_, c)| c.full_name.clone())
             .collect();
         assert!(!names.is_empty(), "{}: no model found", file.display());
+        // a model the file declares components of is a component, which
+        // need not compile on its own (as the library's components)
+        let text = std::fs::read_to_string(file).unwrap_or_default();
+        let is_component = |name: &str| {
+            text.lines()
+                .any(|l| l.trim_start().starts_with(&format!("{name} ")))
+        };
         for name in names {
             match check(&lib, &name, &mut problems) {
                 Ok(true) => data_checked += 1,
                 Ok(false) => {}
+                Err(_) if is_component(&name) => {}
                 Err(msg) => problems.push(format!("{}: {name}: {msg}", file.display())),
             }
         }
