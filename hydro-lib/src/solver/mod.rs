@@ -21,7 +21,10 @@
 //!   time events, and restarts, for any method.
 
 pub mod bdf;
+mod checks;
+mod consistent;
 pub mod driver;
+mod event_handler;
 pub mod events;
 pub mod linear;
 pub mod newton;
