@@ -192,6 +192,7 @@ mod rigs {
     hydro::hydro_model!(DividerStatic = Hydro.Examples.DividerStatic from "../models/Hydro/Examples/DividerStatic.hyd");
     hydro::hydro_model!(LiftAndLower = Hydro.Examples.LiftAndLower from "../models/Hydro/Examples/LiftAndLower.hyd");
     hydro::hydro_model!(PipeWave = Hydro.Examples.PipeWave from "../models/Hydro/Examples/PipeWave.hyd");
+    hydro::hydro_model!(PositionControl = Hydro.Examples.PositionControl from "../models/Hydro/Examples/PositionControl.hyd");
     hydro::hydro_model!(LiftingSystemPipe from "../models/lifting_system.hyd");
 }
 

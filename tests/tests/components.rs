@@ -434,3 +434,166 @@ end Rig;
     let qp = col(&t, "valve.port_P.q");
     assert!(qp[0].abs() < q * 1e-6, "closed: {}", qp[0]);
 }
+
+#[test]
+fn continuous_blocks_follow_their_closed_forms() {
+    let rig = r#"
+model Blocks
+  Hydro.Blocks.Step step(height = 2, startTime = 0.5);
+  Hydro.Blocks.Ramp ramp(height = 4, duration = 2);
+  Hydro.Blocks.Continuous.FirstOrder lag(k = 3, T = 0.2);
+  Hydro.Blocks.Continuous.PI pi(k = 1.5, T = 0.4);
+  Hydro.Blocks.Continuous.Gain gain(k = -2);
+  Hydro.Blocks.Continuous.Add add(k1 = 1, k2 = 0.5);
+  Hydro.Blocks.Continuous.Feedback fb;
+  Hydro.Blocks.Continuous.Limiter lim(uMax = 1.5, uMin = -0.5);
+equation
+  connect(step.y, lag.u);
+  connect(step.y, pi.u);
+  connect(ramp.y, gain.u);
+  connect(step.y, add.u1);
+  connect(ramp.y, add.u2);
+  connect(ramp.y, fb.u1);
+  connect(step.y, fb.u2);
+  connect(fb.y, lim.u);
+end Blocks;
+"#;
+    let t = run_text(rig, "Blocks", 2.0, 0.01);
+    let (lag, pi, gain, add, fb, lim) = (
+        col(&t, "lag.y"),
+        col(&t, "pi.y"),
+        col(&t, "gain.y"),
+        col(&t, "add.y"),
+        col(&t, "fb.y"),
+        col(&t, "lim.y"),
+    );
+    for (k, &s) in t.t.iter().enumerate() {
+        // (the row at the step's instant holds the values before it)
+        if (s - 0.5).abs() < 1e-9 {
+            continue;
+        }
+        let u = if s >= 0.5 { 2.0 } else { 0.0 };
+        let r = 2.0 * s;
+        let after = (s - 0.5).max(0.0);
+        // T y' + y = k u from 0: k h (1 - exp(-t/T)) after the step
+        let want = if s >= 0.5 {
+            3.0 * 2.0 * (1.0 - (-after / 0.2).exp())
+        } else {
+            0.0
+        };
+        assert!(
+            close(lag[k], want, 1e-6, 1e-7),
+            "lag at {s}: {} against {want}",
+            lag[k]
+        );
+        // k (u + x), T x' = u: k h (1 + t/T) after the step
+        let want = if s >= 0.5 {
+            1.5 * 2.0 * (1.0 + after / 0.4)
+        } else {
+            0.0
+        };
+        assert!(
+            close(pi[k], want, 1e-6, 1e-7),
+            "PI at {s}: {} against {want}",
+            pi[k]
+        );
+        assert!(close(gain[k], -2.0 * r, 1e-12, 1e-12));
+        assert!(close(add[k], u + 0.5 * r, 1e-12, 1e-12));
+        assert!(close(fb[k], r - u, 1e-12, 1e-12));
+        assert!(
+            close(lim[k], (r - u).clamp(-0.5, 1.5), 1e-12, 1e-12),
+            "limiter at {s}"
+        );
+    }
+}
+
+#[test]
+fn proportional_valve_spool_is_second_order_and_its_edges_meter_the_flow() {
+    let rig = r#"
+model Rig
+  Hydro.Blocks.Step command(height = 0.5, startTime = 0.01);
+  Hydro.Valves.ProportionalValve valve(x_max = 1e-3, omega = 2 * Hydro.Constants.pi * 50, zeta = 0.3, w = 1e-2);
+  Hydro.Blocks.Constant pP(k = 10e6);
+  Hydro.Blocks.Constant pA(k = 4e6);
+  Hydro.Blocks.Constant pB(k = 1e6);
+  Hydro.Sources.PressureSource P;
+  Hydro.Sources.PressureSource A;
+  Hydro.Sources.PressureSource B;
+  Hydro.Sources.Tank tank;
+equation
+  connect(pP.y, P.p_in);
+  connect(pA.y, A.p_in);
+  connect(pB.y, B.p_in);
+  connect(command.y, valve.command);
+  connect(P.port, valve.port_P);
+  connect(A.port, valve.port_A);
+  connect(B.port, valve.port_B);
+  connect(tank.port, valve.port_T);
+end Rig;
+"#;
+    let t = run_text(rig, "Rig", 0.2, 1e-4);
+    let (x, q_a, q_b) = (
+        col(&t, "valve.x"),
+        col(&t, "valve.port_A.q"),
+        col(&t, "valve.port_B.q"),
+    );
+    // the step response of the underdamped second-order spool to 0.5 mm
+    let (w, z, xc) = (2.0 * std::f64::consts::PI * 50.0, 0.3f64, 0.5e-3);
+    let wd = w * (1.0 - z * z).sqrt();
+    let rho = 870.0;
+    let reg = |dp: f64| dp / (dp * dp + 1e4 * 1e4).powf(0.25);
+    for (k, &s) in t.t.iter().enumerate() {
+        let tau = (s - 0.01).max(0.0);
+        let want =
+            xc * (1.0 - (-z * w * tau).exp() * ((wd * tau).cos() + z * w / wd * (wd * tau).sin()));
+        assert!(
+            close(x[k], want, 1e-5, 1e-10),
+            "x at {s}: {} against {want}",
+            x[k]
+        );
+        // the edges P-A and B-T open by the spool (within its stroke),
+        // the others leak
+        let xs = x[k].clamp(-1e-3, 1e-3);
+        let open = 1e-2 * xs.max(0.0) + 1e-12;
+        let shut = 1e-2 * (-xs).max(0.0) + 1e-12;
+        let q_pa = 0.65 * open * (2.0f64 / rho).sqrt() * reg(6e6);
+        let q_at = 0.65 * shut * (2.0f64 / rho).sqrt() * reg(4e6);
+        let q_bt = 0.65 * open * (2.0f64 / rho).sqrt() * reg(1e6);
+        let q_pb = 0.65 * shut * (2.0f64 / rho).sqrt() * reg(9e6);
+        // into the valve at A: A-T less P-A; at B: B-T less P-B
+        assert!(close(q_a[k], q_at - q_pa, 1e-9, 1e-15), "q_A at {s}");
+        assert!(close(q_b[k], q_bt - q_pb, 1e-9, 1e-15), "q_B at {s}");
+    }
+    // the overshoot of zeta = 0.3: exp(-pi zeta / sqrt(1 - zeta^2)) = 37 %
+    let peak = x.iter().copied().fold(0.0, f64::max);
+    let over = (-std::f64::consts::PI * z / (1.0 - z * z).sqrt()).exp();
+    assert!(close(peak, xc * (1.0 + over), 1e-4, 0.0), "peak {peak}");
+}
+
+#[test]
+fn a_position_loop_follows_its_ramp_with_the_error_of_its_gain() {
+    let t = run("Hydro.Examples.PositionControl", 5.0, 0.01, 1e-6);
+    let (r, x, xs) = (
+        col(&t, "reference.y"),
+        col(&t, "cyl.x"),
+        col(&t, "valve.x_s"),
+    );
+    let v_ref = 0.2 / 3.0;
+    let k = t.t.iter().position(|&s| s >= 3.0).expect("t = 3 s");
+    // in the ramp the piston moves at the ramp's speed: its flow Sc v
+    // through the valve needs the opening x_s, which the gain Kp makes
+    // from the error e = x_s / (Kp x_max)
+    let sc = std::f64::consts::PI / 4.0 * 0.1f64.powi(2);
+    let v = (x[k + 10] - x[k - 10]) / (t.t[k + 10] - t.t[k - 10]);
+    assert!(close(v, v_ref, 2e-3, 0.0), "v = {v}, the ramp {v_ref}");
+    let e = r[k] - x[k];
+    assert!(close(e, xs[k] / (20.0 * 1e-3), 1e-3, 0.0), "e = {e}");
+    // and the opening meters Sc v at the pressures of the moment
+    let (pp, pa) = (col(&t, "supply.p")[k], col(&t, "cyl.p")[k]);
+    let q = 0.65 * 2e-2 * xs[k] * (2.0f64 / 870.0).sqrt() * reg_root(pp - pa, 1e4);
+    assert!(close(q, sc * v, 3e-3, 0.0), "Q_PA = {q}, Sc v = {}", sc * v);
+    // after the ramp it settles on the target, the closed centre holding
+    // the load
+    let last = *x.last().expect("rows");
+    assert!((last - 0.2).abs() < 2e-4, "x = {last}");
+}
