@@ -235,12 +235,12 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
             }
         }
     }
+    let mut visited = Visited::new(n);
     for e in 0..neq {
         if var_of[e].is_some() {
             continue;
         }
-        let mut seen = vec![false; n];
-        augment(e, &inc, &mut eq_of, &mut var_of, &mut seen);
+        augment(e, &inc, &mut eq_of, &mut var_of, &mut visited);
     }
     let unmatched_eqs: Vec<usize> = (0..neq).filter(|&e| var_of[e].is_none()).collect();
     let unmatched_vars: Vec<usize> = (0..n).filter(|&c| eq_of[c].is_none()).collect();
@@ -348,31 +348,107 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
     })
 }
 
-/// An augmenting path from row `e` of incidence `inc` (Kuhn): on success
-/// `e` is matched and every column matched before stays matched.
+/// The columns visited by one search for an augmenting path: a stamp per
+/// column, so that a new search starts in O(1) rather than by clearing n
+/// flags (which made a matching of n equations O(n²)).
+pub(crate) struct Visited {
+    stamp: Vec<u32>,
+    now: u32,
+}
+
+impl Visited {
+    pub(crate) fn new(n: usize) -> Self {
+        Self {
+            stamp: vec![0; n],
+            now: 0,
+        }
+    }
+
+    fn next_search(&mut self) {
+        self.now = self.now.wrapping_add(1);
+        if self.now == 0 {
+            self.stamp.fill(0);
+            self.now = 1;
+        }
+    }
+
+    fn seen(&self, c: usize) -> bool {
+        self.stamp[c] == self.now
+    }
+
+    fn visit(&mut self, c: usize) {
+        self.stamp[c] = self.now;
+    }
+}
+
+/// An augmenting path from row `e` of incidence `inc` (Kuhn, with the
+/// look-ahead for a free column at each row): on success `e` is matched and
+/// every column matched before stays matched. Iterative: the path may be as
+/// long as the model (a chain `x[i] = x[i - 1] + 1`), the stack is the
+/// heap's.
 pub(crate) fn augment(
     e: usize,
     inc: &[Vec<usize>],
     eq_of: &mut [Option<usize>],
     var_of: &mut [Option<usize>],
-    seen: &mut [bool],
+    visited: &mut Visited,
 ) -> bool {
-    for &c in &inc[e] {
-        if seen[c] {
-            continue;
-        }
-        seen[c] = true;
-        let free = match eq_of[c] {
-            None => true,
-            Some(other) => augment(other, inc, eq_of, var_of, seen),
+    visited.next_search();
+    // frames (row, next position in its columns); `via[k]` is the column
+    // taken from frame k to frame k + 1
+    let mut stack: Vec<(usize, usize)> = vec![(e, 0)];
+    let mut via: Vec<usize> = Vec::new();
+    loop {
+        let Some(&(r, pos)) = stack.last() else {
+            return false;
         };
-        if free {
-            eq_of[c] = Some(e);
-            var_of[e] = Some(c);
+        let free = if pos == 0 {
+            inc[r]
+                .iter()
+                .copied()
+                .find(|&c| eq_of[c].is_none() && !visited.seen(c))
+        } else {
+            None
+        };
+        let free = match free {
+            Some(c) => Some(c),
+            None => {
+                let cols = &inc[r];
+                let mut p = pos;
+                while p < cols.len() && visited.seen(cols[p]) {
+                    p += 1;
+                }
+                if p == cols.len() {
+                    stack.pop();
+                    via.pop();
+                    continue;
+                }
+                let c = cols[p];
+                visited.visit(c);
+                if let Some(top) = stack.last_mut() {
+                    top.1 = p + 1;
+                }
+                match eq_of[c] {
+                    None => Some(c),
+                    Some(other) => {
+                        via.push(c);
+                        stack.push((other, 0));
+                        None
+                    }
+                }
+            }
+        };
+        if let Some(c) = free {
+            // the path: each frame's row takes the column it went through,
+            // the last row the free column
+            for (k, &(row, _)) in stack.iter().enumerate() {
+                let col = if k + 1 == stack.len() { c } else { via[k] };
+                eq_of[col] = Some(row);
+                var_of[row] = Some(col);
+            }
             return true;
         }
     }
-    false
 }
 
 /// Strongly connected components in dependency order (a component comes

@@ -877,3 +877,52 @@ fn array_elements_are_named_as_modelica_names_them_everywhere() {
         "time,T[1],T[2],T[3],T[4],E,T_max"
     );
 }
+
+// A sum of 20,000 terms is an expression tree 20,000 deep, and a chain of
+// 20,000 equations a matching path as long: both once ended in a stack
+// overflow (a crash, exit by signal) or took minutes; they give their
+// results.
+#[test]
+fn large_generated_models_give_a_result_not_a_crash() {
+    let dir = scratch("large");
+    let n = 20_000;
+    let terms: Vec<String> = (0..n).map(|i| format!("{}*time", i % 7 + 1)).collect();
+    let sum = dir.join("sum.hyd");
+    std::fs::write(
+        &sum,
+        format!(
+            "model Sum\n  Real x(start = 0, fixed = true);\nequation\n  der(x) = {};\nend Sum;\n",
+            terms.join(" + ")
+        ),
+    )
+    .expect("scratch file");
+    let o = run(hydro()
+        .args(["simulate"])
+        .arg(&sum)
+        .args(["--model", "Sum", "--t-end", "1", "--dt", "1"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    // der(x) = c*time with c = sum of (i mod 7) + 1: x(1) = c/2
+    let c: f64 = (0..n).map(|i| (i % 7 + 1) as f64).sum();
+    let x: f64 = rows(&o.stdout)[2][1].parse().expect("a number");
+    assert!((x - c / 2.0).abs() < 1e-6 * c, "{x} against {}", c / 2.0);
+    let chain = dir.join("chain.hyd");
+    std::fs::write(
+        &chain,
+        format!(
+            "model Chain\n  Real x[{n}];\nequation\n  x[1] = time;\n  for i in 2:{n} loop\n    x[i] = x[i - 1] + 1;\n  end for;\nend Chain;\n"
+        ),
+    )
+    .expect("scratch file");
+    let o = run(hydro().args(["simulate"]).arg(&chain).args([
+        "--model",
+        "Chain",
+        "--t-end",
+        "1",
+        "--dt",
+        "1",
+        "--vars",
+        &format!("x[{n}]"),
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(o.stdout.lines().last(), Some(format!("1,{}", n).as_str()));
+}

@@ -466,6 +466,18 @@ pub fn identity(n: usize, ty: Ty) -> Value {
 
 /// `a op b` of values of any shape, as Modelica defines the operators on
 /// arrays (§10.6).
+/// [`binary`] of owned operands: two scalars are combined without a copy
+/// of their expressions (a sum of n terms built term by term would copy
+/// n²/2 nodes otherwise).
+pub fn binary_owned(op: BinOp, a: Value, b: Value) -> Result<Value, String> {
+    match (a, b) {
+        (Value::Scalar(x, tx), Value::Scalar(y, ty)) => {
+            Ok(Value::Scalar(v::binary(op, x, y), scalar_type(op, tx, ty)))
+        }
+        (a, b) => binary(op, &a, &b),
+    }
+}
+
 pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
     let (aa, ba) = (matches!(a, Value::Array(_)), matches!(b, Value::Array(_)));
     if !aa && !ba {

@@ -949,8 +949,8 @@ impl<'a> Flattener<'a> {
                 .map_err(|m| Diagnostic::error(m, span, "here"));
         };
         for x in it {
-            acc =
-                array::binary(op, &acc, &x).map_err(|m| Diagnostic::error(m, body.span, "here"))?;
+            acc = array::binary_owned(op, acc, x)
+                .map_err(|m| Diagnostic::error(m, body.span, "here"))?;
         }
         Ok(acc)
     }

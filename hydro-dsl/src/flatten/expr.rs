@@ -225,7 +225,7 @@ impl<'a> Flattener<'a> {
         b: Value,
         span: Span,
     ) -> Result<Value, Diagnostic> {
-        array::binary(op, &a, &b).map_err(|m| Diagnostic::error(m, span, "here"))
+        array::binary_owned(op, a, b).map_err(|m| Diagnostic::error(m, span, "here"))
     }
 
     fn reference(&mut self, r: &'a ast::ComponentRef, ctx: &Ctx<'_>) -> Result<Value, Diagnostic> {
@@ -659,7 +659,7 @@ impl<'a> Flattener<'a> {
         if let NodeKind::Array { dims, elems } = &self.nodes[node].kind {
             let (dims, elems) = (dims.clone(), elems.clone());
             let mut vals = Vec::with_capacity(elems.len());
-            for e in elems {
+            for &e in elems.iter() {
                 vals.push(self.node_value(e, span)?);
             }
             return array::assemble(dims, vals).map_err(|m| Diagnostic::error(m, span, "here"));

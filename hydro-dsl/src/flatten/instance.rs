@@ -37,7 +37,8 @@ pub(crate) enum NodeKind<'a> {
     /// `x[1]`, `A[1,2]`) in row-major order.
     Array {
         dims: Vec<usize>,
-        elems: Vec<NodeId>,
+        /// (shared: a reference to an element copies no list of n)
+        elems: std::rc::Rc<[NodeId]>,
     },
 }
 
@@ -739,7 +740,7 @@ impl<'a> Flattener<'a> {
             parent: Some(parent),
             kind: NodeKind::Array {
                 dims: sizes.clone(),
-                elems: Vec::new(),
+                elems: std::rc::Rc::from(Vec::new()),
             },
         });
         let total: usize = sizes.iter().product();
@@ -756,7 +757,7 @@ impl<'a> Flattener<'a> {
             }
         }
         if let NodeKind::Array { elems: e, .. } = &mut self.nodes[id].kind {
-            *e = elems;
+            *e = elems.into();
         }
         Some(id)
     }

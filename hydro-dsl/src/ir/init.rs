@@ -1,7 +1,7 @@
 //! The initialization problem: which states the general initial equations
 //! determine, by a matching that keeps every algebraic unknown matched.
 
-use crate::analysis::{augment, Sorted};
+use crate::analysis::{augment, Sorted, Visited};
 use crate::diagnostic::Diagnostic;
 use crate::flat::FlatModel;
 
@@ -59,14 +59,13 @@ pub(super) fn initial_unknowns(
         .collect();
     let mut owner: Vec<Option<usize>> = vec![None; nx + nz];
     let mut col_of: Vec<Option<usize>> = vec![None; adj.len()];
+    let mut visited = Visited::new(nx + nz);
     for row in 0..nz {
-        let mut seen = vec![false; nx + nz];
-        augment(row, &adj_z, &mut owner, &mut col_of, &mut seen);
+        augment(row, &adj_z, &mut owner, &mut col_of, &mut visited);
     }
     let mut diags = Vec::new();
     for (k, &(e_idx, _)) in init_eqs.iter().enumerate() {
-        let mut seen = vec![false; nx + nz];
-        if !augment(nz + k, &adj, &mut owner, &mut col_of, &mut seen) {
+        if !augment(nz + k, &adj, &mut owner, &mut col_of, &mut visited) {
             let eq = &m.initial_equations[e_idx];
             let mut involved: Vec<&str> = init_jac
                 .iter()

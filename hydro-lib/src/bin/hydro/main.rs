@@ -204,8 +204,26 @@ struct SweepArgs {
     color: String,
 }
 
+/// The stack of the thread that compiles and runs: the compiler's phases
+/// recurse over expression trees (a sum of 10,000 terms is 10,000 deep),
+/// so the default 8 MiB ends in a crash on large generated models. Only
+/// the pages used are committed.
+const STACK_SIZE: usize = 1 << 30;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let worker = std::thread::Builder::new()
+        .name("hydro".into())
+        .stack_size(STACK_SIZE)
+        .spawn(move || run_cli(cli));
+    match worker {
+        Ok(handle) => handle.join().unwrap_or(ExitCode::from(101)),
+        // (no room for a large stack: run on this one)
+        Err(_) => run_cli(Cli::parse()),
+    }
+}
+
+fn run_cli(cli: Cli) -> ExitCode {
     let dirs = &cli.library;
     match cli.command {
         Command::Check { file, model, color } => {
