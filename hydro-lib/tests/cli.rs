@@ -827,6 +827,16 @@ fn array_elements_are_named_as_modelica_names_them_everywhere() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     let header = o.stdout.lines().next().unwrap_or("");
     assert_eq!(header, r#"time,"M[1,2]","M[2,1]",p"#);
+    // `--out -` is standard output too
+    let o2 = run(hydro().args(base).args([
+        "--vars",
+        "M[1,2],M[2,1],p",
+        "--set",
+        "c[2]=5",
+        "--out",
+        "-",
+    ]));
+    assert_eq!((o2.code, &o2.stdout), (0, &o.stdout), "{}", o2.stderr);
     // an element of a parameter vector set: p = 1 + 5 t + 0.5 t^2 + 3 t^3
     let last = o.stdout.lines().last().unwrap_or("");
     assert_eq!(last, "1,1,2,9.5");

@@ -155,7 +155,7 @@ struct SimulateArgs {
     /// Only these variables in the CSV (and the plot), comma-separated; commas inside brackets (`A[1,2]`) belong to the name.
     #[arg(long)]
     vars: Vec<String>,
-    /// Write the CSV here instead of standard output.
+    /// Write the CSV here instead of standard output (`-`: standard output).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Also plot into FILE.svg or FILE.png, panels by unit: the --vars, or all states without --vars.
@@ -193,7 +193,7 @@ struct SweepArgs {
     /// A metric of each run: max|min|final|mean|rms(EXPR), e.g. 'max(abs(cylA.x - cylB.x))' (repeatable).
     #[arg(long, value_name = "AGG(EXPR)", required = true)]
     metric: Vec<String>,
-    /// Write the table here instead of standard output.
+    /// Write the table here instead of standard output (`-`: standard output).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Plot each metric against the first varied parameter into FILE.svg or FILE.png.
@@ -236,6 +236,11 @@ fn run_cli(cli: Cli) -> ExitCode {
         Command::Plot { file, vars, out } => run_plot(&file, &vars, &out),
         Command::Sweep(args) => run_sweep(&args, dirs),
     }
+}
+
+/// The file of `--out`: none for standard output (no option, or `-`).
+fn out_file(out: &Option<PathBuf>) -> Option<&std::path::Path> {
+    out.as_deref().filter(|p| p.as_os_str() != "-")
 }
 
 fn use_color(choice: &str) -> bool {
@@ -538,7 +543,7 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
     let started = std::time::Instant::now();
     let (traj, failure) = simulate_with_progress(&model, &opts);
     let wall = started.elapsed();
-    if let Err(msg) = write_csv(&traj, &cols, a.out.as_deref()) {
+    if let Err(msg) = write_csv(&traj, &cols, out_file(&a.out)) {
         say!("error: {msg}");
         return ExitCode::from(1);
     }
@@ -576,7 +581,7 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
         say!("{}", hydro::cli::stats_text(&traj.stats, wall));
     }
     if let Some(e) = failure {
-        let written = match &a.out {
+        let written = match out_file(&a.out) {
             Some(p) => format!("written to {}", p.display()),
             None => "written".to_string(),
         };
@@ -742,7 +747,7 @@ fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
     );
     progress.finish_and_clear();
     let table = sweep::table(&names, &metrics, &results);
-    if let Err(msg) = write_text(&table, a.out.as_deref()) {
+    if let Err(msg) = write_text(&table, out_file(&a.out)) {
         return fail(msg);
     }
     let failed = results.iter().filter(|r| r.metrics.is_err()).count();
