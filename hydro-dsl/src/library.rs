@@ -64,7 +64,10 @@ impl Library {
         Library::default()
     }
 
-    /// The built-in library shipped with hydro (`models/` of the repository).
+    /// Where the built-in library's sources were when this crate was built
+    /// (`models/` of the repository). The library itself is embedded
+    /// ([`Library::load_builtin`]); the directory serves to recognise a
+    /// model file of it, and the tests.
     pub fn builtin_dir() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .parent()
@@ -86,7 +89,9 @@ impl Library {
     /// command line and `hydro_model!` load for one model file.
     pub fn for_file_on(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
         let mut lib = Library::with_user_dirs(dirs);
-        let mut roots = vec![Library::builtin_dir()];
+        // (the embedded library is the package `Hydro`; the system models
+        // beside it load as any model file)
+        let mut roots = vec![Library::builtin_dir().join("Hydro")];
         roots.extend_from_slice(dirs);
         let inside = file.canonicalize().is_ok_and(|f| {
             roots
@@ -105,7 +110,7 @@ impl Library {
     /// file, as for the inline form of `hydro_model!`.
     pub fn with_user_dirs(dirs: &[PathBuf]) -> Library {
         let mut lib = Library::new();
-        lib.load(&Library::builtin_dir());
+        lib.load_builtin();
         for d in dirs {
             lib.load_library_dir(d);
         }
@@ -209,6 +214,15 @@ impl Library {
             }
         } else {
             self.load_file(path);
+        }
+    }
+
+    /// Load the built-in library, the package `Hydro`, as embedded in this
+    /// crate when it was built (the files of `models/Hydro/`, named
+    /// `models/Hydro/…` in messages): it needs no source tree at run time.
+    pub fn load_builtin(&mut self) {
+        for (name, text) in builtin::BUILTIN {
+            self.load_text(name, text);
         }
     }
 
@@ -444,4 +458,8 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+mod builtin {
+    include!(concat!(env!("OUT_DIR"), "/builtin_library.rs"));
 }
