@@ -107,10 +107,18 @@ impl Library {
 
     /// The built-in library, then the user's library directories `dirs` in
     /// order (a missing one is reported): the library path without a model
-    /// file, as for the inline form of `hydro_model!`.
+    /// file, as for the inline form of `hydro_model!`. A directory of `dirs`
+    /// with a package `Hydro` of its own replaces the built-in one.
     pub fn with_user_dirs(dirs: &[PathBuf]) -> Library {
         let mut lib = Library::new();
-        lib.load_builtin();
+        // a user library directory that holds a package `Hydro` comes
+        // first, as on MODELICAPATH: it replaces the built-in one
+        let own_hydro = dirs.iter().any(|d| {
+            d.join("Hydro").join("package.hyd").is_file() || d.join("Hydro.hyd").is_file()
+        });
+        if !own_hydro {
+            lib.load_builtin();
+        }
         for d in dirs {
             lib.load_library_dir(d);
         }

@@ -936,3 +936,39 @@ fn large_generated_models_give_a_result_not_a_crash() {
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert_eq!(o.stdout.lines().last(), Some(format!("1,{}", n).as_str()));
 }
+
+// A user library directory with its own package `Hydro` replaces the
+// built-in library (the installed binary carries it embedded; a patched
+// copy must still be usable).
+#[test]
+fn a_user_hydro_package_replaces_the_built_in_one() {
+    let dir = scratch("own-hydro");
+    let lib = dir.join("mylibs").join("Hydro");
+    std::fs::create_dir_all(&lib).expect("scratch directory");
+    std::fs::write(
+        lib.join("package.hyd"),
+        "package Hydro\n  package Blocks\n    block Constant\n      parameter Real k = 0;\n      \
+         output Real y;\n    equation\n      y = 10 * k;\n    end Constant;\n  end Blocks;\nend Hydro;\n",
+    )
+    .expect("a package file");
+    let model = dir.join("m.hyd");
+    std::fs::write(
+        &model,
+        "model M\n  Hydro.Blocks.Constant c(k = 2);\nend M;\n",
+    )
+    .expect("a model");
+    let args = |with: bool| {
+        let mut v = vec!["simulate".to_string(), model.display().to_string()];
+        v.extend(["--model", "M", "--t-end", "1", "--dt", "1", "--vars", "c.y"].map(String::from));
+        if with {
+            v.extend(["-L".to_string(), dir.join("mylibs").display().to_string()]);
+        }
+        v
+    };
+    let o = run(hydro().args(args(false)));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(o.stdout.lines().last(), Some("1,2"));
+    let o = run(hydro().args(args(true)));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(o.stdout.lines().last(), Some("1,20"));
+}
