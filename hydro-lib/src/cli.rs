@@ -257,12 +257,10 @@ pub fn simulation_options(
     })
 }
 
-/// Records the outputs (as `crate::simulate` does) and shows the simulated
-/// time reached on a terminal.
+/// The recorder of `crate::simulate`, showing the simulated time reached
+/// on a terminal and echoing warnings.
 struct Recorder<'a, M: crate::Model> {
-    model: &'a M,
-    traj: crate::Trajectory,
-    buf: Vec<f64>,
+    inner: crate::simulate::Recorder<'a, M>,
     progress: Option<Progress>,
 }
 
@@ -299,32 +297,20 @@ impl Progress {
 
 impl<M: crate::Model> crate::solver::Observer for Recorder<'_, M> {
     fn output(&mut self, t: f64, y: &[f64], modes: &[bool]) {
-        let n = self.model.n_states();
-        let (x, z) = y.split_at(n.min(y.len()));
-        self.model.outputs(t, x, z, modes, &mut self.buf);
-        self.traj.t.push(t);
-        self.traj.values.extend_from_slice(&self.buf);
+        self.inner.output(t, y, modes);
         if let Some(p) = &mut self.progress {
             p.update(t);
         }
     }
     fn event(&mut self, t: f64, flipped: &[usize], time_event: bool) {
-        self.traj.events.push(crate::simulate::EventRecord {
-            t,
-            relations: flipped.to_vec(),
-            time_event,
-        });
+        self.inner.event(t, flipped, time_event);
     }
     fn warning(&mut self, t: f64, message: &str, location: &str) {
         if let Some(p) = &self.progress {
             p.clear();
         }
         eprint_lossy!("warning: at t = {t}: {message} ({location})\n");
-        self.traj.warnings.push(crate::simulate::Warning {
-            t,
-            message: message.to_string(),
-            location: location.to_string(),
-        });
+        self.inner.warning(t, message, location);
     }
 }
 
@@ -334,17 +320,9 @@ pub fn simulate_with_progress<M: crate::Model>(
     model: &M,
     opts: &crate::SimulationOptions,
 ) -> (crate::Trajectory, Option<crate::SolverError>) {
-    let names = (0..model.n_outputs())
-        .map(|i| model.output_name(i).to_string())
-        .collect();
     let now = std::time::Instant::now();
     let mut rec = Recorder {
-        model,
-        traj: crate::Trajectory {
-            names,
-            ..Default::default()
-        },
-        buf: vec![0.0; model.n_outputs()],
+        inner: crate::simulate::Recorder::new(model),
         progress: std::io::stderr().is_terminal().then_some(Progress {
             started: now,
             last: now,
@@ -363,11 +341,7 @@ pub fn simulate_with_progress<M: crate::Model>(
         Ok(s) => (s, None),
         Err((e, s)) => (s, Some(e)),
     };
-    let mut traj = rec.traj;
-    traj.stats = summary.stats;
-    traj.t_reached = summary.t;
-    traj.final_state = summary.y;
-    (traj, err)
+    (rec.inner.finish(summary), err)
 }
 
 pub fn model_output_names<M: crate::Model>(model: &M) -> Vec<String> {
@@ -434,21 +408,10 @@ pub fn write_csv(
     cols: &[usize],
     out: Option<&std::path::Path>,
 ) -> Result<(), String> {
-    let mut text = String::from("time");
-    for &c in cols {
-        text.push(',');
-        text.push_str(&crate::simulate::csv_field(&traj.names[c]));
-    }
-    text.push('\n');
-    for (k, t) in traj.t.iter().enumerate() {
-        let row = traj.row(k);
-        text.push_str(&format!("{t}"));
-        for &c in cols {
-            text.push_str(&format!(",{}", row[c]));
-        }
-        text.push('\n');
-    }
-    write_text(&text, out)
+    let mut bytes = Vec::new();
+    traj.write_csv_columns(&mut bytes, cols)
+        .map_err(|e| format!("cannot write the CSV: {e}"))?;
+    write_text(&String::from_utf8_lossy(&bytes), out)
 }
 
 pub fn write_text(text: &str, out: Option<&std::path::Path>) -> Result<(), String> {

@@ -160,20 +160,36 @@ impl Trajectory {
         Some(self.row(self.len() - 1)[j])
     }
 
-    /// Write as CSV: a header `time,<names…>`, one line per instant, values
-    /// with 17 significant digits.
-    pub fn write_csv<W: Write>(&self, mut w: W) -> io::Result<()> {
-        write!(w, "time")?;
-        for n in &self.names {
-            write!(w, ",{}", csv_field(n))?;
+    /// Write as CSV: a header `time,<names…>` (RFC 4180 quoting), one line
+    /// per instant, each value the shortest decimal that reads back to the
+    /// same `f64`.
+    pub fn write_csv<W: Write>(&self, w: W) -> io::Result<()> {
+        let all: Vec<usize> = (0..self.names.len()).collect();
+        self.write_csv_columns(w, &all)
+    }
+
+    /// [`Self::write_csv`] of the columns `cols` only (indices of
+    /// [`Self::names`]): the one CSV writer of hydro, for the command line
+    /// and `hydro-native` too.
+    pub fn write_csv_columns<W: Write>(&self, mut w: W, cols: &[usize]) -> io::Result<()> {
+        use std::fmt::Write as _;
+        let mut line = String::from("time");
+        for &c in cols {
+            line.push(',');
+            line.push_str(&csv_field(&self.names[c]));
         }
-        writeln!(w)?;
-        for i in 0..self.len() {
-            write!(w, "{:.16e}", self.t[i])?;
-            for v in self.row(i) {
-                write!(w, ",{v:.16e}")?;
+        line.push('\n');
+        w.write_all(line.as_bytes())?;
+        for k in 0..self.len() {
+            line.clear();
+            let row = self.row(k);
+            // (writing into a String cannot fail)
+            let _ = write!(line, "{}", self.t[k]);
+            for &c in cols {
+                let _ = write!(line, ",{}", row[c]);
             }
-            writeln!(w)?;
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
         }
         Ok(())
     }
@@ -210,16 +226,44 @@ pub fn csv_fields(line: &str) -> Vec<String> {
     out
 }
 
-struct Recorder<'a, M: Model> {
+/// Records the outputs of a run into a [`Trajectory`]: the one recorder of
+/// hydro ([`simulate`], and the command line's, which adds a progress
+/// display around it).
+pub(crate) struct Recorder<'a, M: Model> {
     model: &'a M,
     traj: Trajectory,
     buf: Vec<f64>,
 }
 
+impl<'a, M: Model> Recorder<'a, M> {
+    pub(crate) fn new(model: &'a M) -> Self {
+        let names = (0..model.n_outputs())
+            .map(|i| model.output_name(i).to_string())
+            .collect();
+        Self {
+            model,
+            traj: Trajectory {
+                names,
+                ..Default::default()
+            },
+            buf: vec![0.0; model.n_outputs()],
+        }
+    }
+
+    /// The trajectory, with the counters and the end of the run.
+    pub(crate) fn finish(self, s: RunSummary) -> Trajectory {
+        let mut traj = self.traj;
+        traj.stats = s.stats;
+        traj.t_reached = s.t;
+        traj.final_state = s.y;
+        traj
+    }
+}
+
 impl<M: Model> Observer for Recorder<'_, M> {
     fn output(&mut self, t: f64, y: &[f64], modes: &[bool]) {
         let n = self.model.n_states();
-        let (x, z) = y.split_at(n);
+        let (x, z) = y.split_at(n.min(y.len()));
         self.model.outputs(t, x, z, modes, &mut self.buf);
         self.traj.t.push(t);
         self.traj.values.extend_from_slice(&self.buf);
@@ -250,17 +294,7 @@ pub fn simulate<M: Model>(
     model: &M,
     options: &SimulationOptions,
 ) -> Result<Trajectory, (SolverError, Trajectory)> {
-    let names = (0..model.n_outputs())
-        .map(|i| model.output_name(i).to_string())
-        .collect();
-    let mut rec = Recorder {
-        model,
-        traj: Trajectory {
-            names,
-            ..Default::default()
-        },
-        buf: vec![0.0; model.n_outputs()],
-    };
+    let mut rec = Recorder::new(model);
     let times = options.output_times();
     let result = integrate(
         model,
@@ -270,14 +304,8 @@ pub fn simulate<M: Model>(
         &times,
         &mut rec,
     );
-    let finish = |mut traj: Trajectory, s: RunSummary| {
-        traj.stats = s.stats;
-        traj.t_reached = s.t;
-        traj.final_state = s.y;
-        traj
-    };
     match result {
-        Ok(s) => Ok(finish(rec.traj, s)),
-        Err((e, s)) => Err((e, finish(rec.traj, s))),
+        Ok(s) => Ok(rec.finish(s)),
+        Err((e, s)) => Err((e, rec.finish(s))),
     }
 }
