@@ -91,18 +91,24 @@ pub fn hydro_model(input: TokenStream) -> TokenStream {
     }
 }
 
+/// The stack of the thread that runs the compiler: its phases recurse over
+/// expression trees (a sum of 10,000 terms is 10,000 deep), which overflowed
+/// rustc's own stack (a crash of the compiler, not an error). Only the
+/// pages used are committed.
+const STACK_SIZE: usize = 1 << 30;
+
+/// Where the model's text comes from, as plain data (a thread of its own
+/// compiles it, and the tokens of the input cannot go there).
+enum Text {
+    File { path: String, file: PathBuf },
+    Inline(String),
+}
+
 fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
-    let builtin = Library::builtin_dir();
     let base = std::env::var("CARGO_MANIFEST_DIR")
         .map(PathBuf::from)
         .unwrap_or_default();
-    // The user's library directories (`HYDRO_PATH`), relative ones from the
-    // crate's directory.
-    let dirs: Vec<PathBuf> = Library::path_from_env()
-        .into_iter()
-        .map(|d| if d.is_absolute() { d } else { base.join(d) })
-        .collect();
-    let (lib, span, tracked) = match &input.source {
+    let (text, span) = match &input.source {
         Source::File(path) => {
             let file = base.join(path.value());
             if !file.is_file() {
@@ -114,41 +120,29 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
                     path.span(),
                 ));
             }
-            // (a file that cannot be read becomes a diagnostic of the library)
-            let lib = Library::for_file_on(&file, &path.value(), &dirs);
-            (lib, path.span(), Some(file))
+            (
+                Text::File {
+                    path: path.value(),
+                    file,
+                },
+                path.span(),
+            )
         }
-        Source::Inline(text) => {
-            let mut lib = Library::with_user_dirs(&dirs);
-            lib.load_text("<inline .hyd>", &text.value());
-            (lib, text.span(), None)
-        }
+        Source::Inline(text) => (Text::Inline(text.value()), text.span()),
     };
-    let report = |lib: &Library, d: &[diagnostic::Diagnostic]| {
-        let first: Vec<String> = d.iter().map(|x| x.short(&lib.sources)).collect();
-        format!(
-            "{}\n\n{}",
-            first.join("\n"),
-            diagnostic::render_all(d, &lib.sources, false)
-        )
-    };
-    if !lib.diagnostics.is_empty() {
-        return Err((report(&lib, &lib.diagnostics), span));
-    }
     let model = input.model.clone();
-    let flat = flatten::flatten(&lib, &model).map_err(|d| (report(&lib, &d), span))?;
-    let sorted = analysis::analyse(&flat).map_err(|d| (report(&lib, &d), span))?;
-    let tape = ir::lower(&flat, &sorted).map_err(|d| (report(&lib, &d), span))?;
+    let worker = std::thread::Builder::new()
+        .stack_size(STACK_SIZE)
+        .spawn(move || generate(&text, &model, &base));
+    let generated = match worker {
+        Ok(h) => h
+            .join()
+            .unwrap_or_else(|_| Err("the hydro compiler panicked".to_string())),
+        Err(e) => Err(format!("cannot start the hydro compiler's thread: {e}")),
+    };
+    let (tape, files) = generated.map_err(|msg| (msg, span))?;
     let code = codegen::rust_model(&tape, &input.type_name.to_string());
     // Track every .hyd file of the library (and the user file) for rebuilds.
-    let mut files: Vec<String> = Vec::new();
-    collect(&builtin, &mut files);
-    for d in &dirs {
-        collect(d, &mut files);
-    }
-    if let Some(f) = tracked {
-        files.push(f.display().to_string());
-    }
     let track = files.iter().map(|f| {
         quote!(
             const _: &str = include_str!(#f);
@@ -162,6 +156,60 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
         #(#track)*
         const _: ::core::option::Option<&str> = ::core::option_env!(#var);
     })
+}
+
+/// The pipeline, from the model's text to the tape, and the `.hyd` files it
+/// read; a `.hyd` error becomes the message. (The Rust is generated from the
+/// tape on the macro's own thread: tokens are the compiler's there, and
+/// cannot be made on another one. The tape is flat: no deep recursion.)
+fn generate(
+    text: &Text,
+    model: &str,
+    base: &std::path::Path,
+) -> Result<(ir::Tape, Vec<String>), String> {
+    let builtin = Library::builtin_dir();
+    // The user's library directories (`HYDRO_PATH`), relative ones from the
+    // crate's directory.
+    let dirs: Vec<PathBuf> = Library::path_from_env()
+        .into_iter()
+        .map(|d| if d.is_absolute() { d } else { base.join(d) })
+        .collect();
+    let (lib, tracked) = match text {
+        Text::File { path, file } => {
+            // (a file that cannot be read becomes a diagnostic of the library)
+            let lib = Library::for_file_on(file, path, &dirs);
+            (lib, Some(file.clone()))
+        }
+        Text::Inline(text) => {
+            let mut lib = Library::with_user_dirs(&dirs);
+            lib.load_text("<inline .hyd>", text);
+            (lib, None)
+        }
+    };
+    let report = |lib: &Library, d: &[diagnostic::Diagnostic]| {
+        let first: Vec<String> = d.iter().map(|x| x.short(&lib.sources)).collect();
+        format!(
+            "{}\n\n{}",
+            first.join("\n"),
+            diagnostic::render_all(d, &lib.sources, false)
+        )
+    };
+    if !lib.diagnostics.is_empty() {
+        return Err(report(&lib, &lib.diagnostics));
+    }
+    let flat = flatten::flatten(&lib, model).map_err(|d| report(&lib, &d))?;
+    let sorted = analysis::analyse(&flat).map_err(|d| report(&lib, &d))?;
+    let tape = ir::lower(&flat, &sorted).map_err(|d| report(&lib, &d))?;
+    // Every .hyd file of the library (and the user file), for rebuilds.
+    let mut files: Vec<String> = Vec::new();
+    collect(&builtin, &mut files);
+    for d in &dirs {
+        collect(d, &mut files);
+    }
+    if let Some(f) = tracked {
+        files.push(f.display().to_string());
+    }
+    Ok((tape, files))
 }
 
 fn collect(dir: &std::path::Path, out: &mut Vec<String>) {

@@ -39,3 +39,19 @@ pub fn run_problem_with<M: hydro::Model>(
         Err((e, _)) => Err(e),
     }
 }
+
+/// Run `f` on a thread with a 1 GiB stack, as the command line and
+/// `hydro_model!` run the compiler: its phases recurse over expression
+/// trees, and the test data holds an expression 10,000 deep
+/// (`tests/tests/data/deep_sum.hyd`), too deep for a test thread's stack.
+pub fn with_large_stack<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+    match std::thread::Builder::new()
+        .stack_size(1 << 30)
+        .spawn(f)
+        .expect("a thread")
+        .join()
+    {
+        Ok(v) => v,
+        Err(panic) => std::panic::resume_unwind(panic),
+    }
+}

@@ -109,6 +109,10 @@ fn sparse_matches_dense(
 
 #[test]
 fn every_model_jacobian_matches_finite_differences() {
+    hydro_tests::with_large_stack(every_model_jacobian_matches_finite_differences_body);
+}
+
+fn every_model_jacobian_matches_finite_differences_body() {
     let mut lib = Library::new();
     lib.load(&Library::builtin_dir());
     let mut checked = Vec::new();

@@ -40,6 +40,10 @@ fn hyd_files() -> Vec<PathBuf> {
 
 #[test]
 fn every_hyd_file_round_trips_through_the_printer() {
+    hydro_tests::with_large_stack(every_hyd_file_round_trips_through_the_printer_body);
+}
+
+fn every_hyd_file_round_trips_through_the_printer_body() {
     let files = hyd_files();
     assert!(
         files.len() >= 19,
