@@ -25,7 +25,7 @@ fn main() {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets it"));
     let models = manifest.join("..").join("models");
     let models = models.canonicalize().unwrap_or(models);
-    println!("cargo:rerun-if-changed={}", models.display());
+    println!("cargo:rerun-if-changed={}", models.join("Hydro").display());
     println!("cargo:rerun-if-changed=build.rs");
     let mut files = Vec::new();
     collect(&models.join("Hydro"), &mut files);

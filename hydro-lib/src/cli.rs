@@ -411,17 +411,27 @@ pub fn write_csv(
     let mut bytes = Vec::new();
     traj.write_csv_columns(&mut bytes, cols)
         .map_err(|e| format!("cannot write the CSV: {e}"))?;
-    write_text(&String::from_utf8_lossy(&bytes), out)
+    write_bytes(&bytes, out)
+}
+
+/// The file of an `--out` option: none for standard output (no option, or
+/// `-`).
+pub fn out_file(out: &Option<std::path::PathBuf>) -> Option<&std::path::Path> {
+    out.as_deref().filter(|p| p.as_os_str() != "-")
 }
 
 pub fn write_text(text: &str, out: Option<&std::path::Path>) -> Result<(), String> {
+    write_bytes(text.as_bytes(), out)
+}
+
+fn write_bytes(bytes: &[u8], out: Option<&std::path::Path>) -> Result<(), String> {
     use std::io::Write;
     match out {
         Some(p) => {
-            std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))
+            std::fs::write(p, bytes).map_err(|e| format!("cannot write {}: {e}", p.display()))
         }
         None => {
-            let r = std::io::stdout().write_all(text.as_bytes());
+            let r = std::io::stdout().write_all(bytes);
             match r {
                 // a closed pipe (`| head`) is not an error
                 Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),

@@ -16,8 +16,12 @@
 //! runs the whole
 //! `hydro-dsl` pipeline (parse, flatten, analyse, lower) and emits the type
 //! with `hydro_dsl::codegen::rust_model`. A `.hyd` error becomes a compile
-//! error quoting `file:line:column` and the message; every `.hyd` file read
-//! is tracked with `include_str!`, so editing one triggers a rebuild.
+//! error quoting `file:line:column` and the message; the model file and
+//! every `.hyd` file of the user's library directories are tracked with
+//! `include_str!`, so editing one triggers a rebuild (the built-in library
+//! is embedded in `hydro-dsl`, whose rebuild does the same). The pipeline
+//! runs on a thread with a large stack; the Rust is generated on the
+//! macro's own thread.
 
 use std::path::PathBuf;
 
@@ -142,7 +146,6 @@ fn expand(input: &Input) -> Result<proc_macro2::TokenStream, (String, Span)> {
     };
     let (tape, files) = generated.map_err(|msg| (msg, span))?;
     let code = codegen::rust_model(&tape, &input.type_name.to_string());
-    // Track every .hyd file of the library (and the user file) for rebuilds.
     let track = files.iter().map(|f| {
         quote!(
             const _: &str = include_str!(#f);
@@ -167,7 +170,6 @@ fn generate(
     model: &str,
     base: &std::path::Path,
 ) -> Result<(ir::Tape, Vec<String>), String> {
-    let builtin = Library::builtin_dir();
     // The user's library directories (`HYDRO_PATH`), relative ones from the
     // crate's directory.
     let dirs: Vec<PathBuf> = Library::path_from_env()
@@ -200,9 +202,10 @@ fn generate(
     let flat = flatten::flatten(&lib, model).map_err(|d| report(&lib, &d))?;
     let sorted = analysis::analyse(&flat).map_err(|d| report(&lib, &d))?;
     let tape = ir::lower(&flat, &sorted).map_err(|d| report(&lib, &d))?;
-    // Every .hyd file of the library (and the user file), for rebuilds.
+    // Every .hyd file of the user's libraries and the user file, for
+    // rebuilds. (The built-in library is embedded in hydro-dsl: a change to
+    // it rebuilds that crate, this one, and every expansion.)
     let mut files: Vec<String> = Vec::new();
-    collect(&builtin, &mut files);
     for d in &dirs {
         collect(d, &mut files);
     }

@@ -464,8 +464,6 @@ pub fn identity(n: usize, ty: Ty) -> Value {
     make(vec![n, n], elems)
 }
 
-/// `a op b` of values of any shape, as Modelica defines the operators on
-/// arrays (§10.6).
 /// [`binary`] of owned operands: two scalars are combined without a copy
 /// of their expressions (a sum of n terms built term by term would copy
 /// n²/2 nodes otherwise).
@@ -478,6 +476,8 @@ pub fn binary_owned(op: BinOp, a: Value, b: Value) -> Result<Value, String> {
     }
 }
 
+/// `a op b` of values of any shape, as Modelica defines the operators on
+/// arrays (§10.6).
 pub fn binary(op: BinOp, a: &Value, b: &Value) -> Result<Value, String> {
     let (aa, ba) = (matches!(a, Value::Array(_)), matches!(b, Value::Array(_)));
     if !aa && !ba {

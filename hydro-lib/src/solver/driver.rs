@@ -117,22 +117,21 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let start_clock = Instant::now();
     let opts = &with_nominal_atol(model, opts);
     let nn = model.n_states() + model.n_algebraic();
-    let mut summary = RunSummary::empty(model, t0);
     if !(t0.is_finite() && t_end.is_finite() && t_end > t0) {
         let e = SolverError::Invalid(format!("need finite t0 < t_end, got {t0} and {t_end}"));
-        return Err((e, summary));
+        return Err((e, RunSummary::empty(model, t0)));
     }
     if output_times.windows(2).any(|w| w[1] < w[0])
         || output_times.iter().any(|&t| !(t >= t0 && t <= t_end))
     {
         let e = SolverError::Invalid("output times must be sorted and within [t0, t_end]".into());
-        return Err((e, summary));
+        return Err((e, RunSummary::empty(model, t0)));
     }
     let mut checks = Checks::new(model);
     let mut stats = Stats::default();
     // the end of a run, failed or not: the counters of the driver and of
     // the method, the time, solution and modes reached
-    let mut finish = |stats: &Stats, stepper: &S, t: f64, y: &[f64], modes: &[bool]| {
+    let finish = |stats: &Stats, stepper: &S, t: f64, y: &[f64], modes: &[bool]| {
         let mut s = stepper.stats().clone();
         s.f_evals += stats.f_evals;
         s.f_evals_jacobian += stats.f_evals_jacobian;
@@ -143,11 +142,12 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
         s.time_events = stats.time_events;
         s.mode_flips = stats.mode_flips;
         s.wall_time = start_clock.elapsed();
-        summary.stats = s;
-        summary.t = t;
-        summary.y.copy_from_slice(y);
-        summary.modes.copy_from_slice(modes);
-        summary.clone()
+        RunSummary {
+            stats: s,
+            t,
+            y: y.to_vec(),
+            modes: modes.to_vec(),
+        }
     };
     let (y, modes) = match start(model, opts, &mut checks, &mut stats, t0, observer) {
         Ok(v) => v,

@@ -9,8 +9,8 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use hydro::cli::{
-    apply_sets, model_output_names, select_columns, simulate_with_progress, simulation_options,
-    stats_text, write_csv, RunArgs,
+    apply_sets, model_output_names, out_file, select_columns, simulate_with_progress,
+    simulation_options, stats_text, write_csv, RunArgs,
 };
 use hydro::dsl::flat::Experiment;
 use hydro::Model;
@@ -28,10 +28,10 @@ struct Args {
     model: String,
     #[command(flatten)]
     run: RunArgs,
-    /// Only these variables in the CSV, comma-separated.
-    #[arg(long, value_delimiter = ',')]
+    /// Only these variables in the CSV, comma-separated; commas inside brackets (`A[1,2]`) belong to the name.
+    #[arg(long)]
     vars: Vec<String>,
-    /// Write the CSV here instead of standard output.
+    /// Write the CSV here instead of standard output (`-`: standard output).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Print solver statistics to standard error.
@@ -65,7 +65,7 @@ fn run<M: Model>(mut model: M, experiment: Experiment, a: &Args) -> ExitCode {
     let started = std::time::Instant::now();
     let (traj, failure) = simulate_with_progress(&model, &opts);
     let wall = started.elapsed();
-    if let Err(msg) = write_csv(&traj, &cols, a.out.as_deref()) {
+    if let Err(msg) = write_csv(&traj, &cols, out_file(&a.out)) {
         say(&format!("error: {msg}"));
         return ExitCode::from(1);
     }

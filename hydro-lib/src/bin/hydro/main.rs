@@ -31,8 +31,8 @@ mod plot;
 mod sweep;
 
 use hydro::cli::{
-    apply_sets, model_output_names, select_columns, settable_parameter, simulate_with_progress,
-    simulation_options, structural_sets, write_csv, write_text, RunArgs,
+    apply_sets, model_output_names, out_file, select_columns, settable_parameter,
+    simulate_with_progress, simulation_options, structural_sets, write_csv, write_text, RunArgs,
 };
 
 use hydro::dsl::{check, diagnostic, flatten, syntax, SourceMap};
@@ -211,15 +211,15 @@ struct SweepArgs {
 const STACK_SIZE: usize = 1 << 30;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let run = || run_cli(Cli::parse());
     let worker = std::thread::Builder::new()
         .name("hydro".into())
         .stack_size(STACK_SIZE)
-        .spawn(move || run_cli(cli));
+        .spawn(run);
     match worker {
         Ok(handle) => handle.join().unwrap_or(ExitCode::from(101)),
         // (no room for a large stack: run on this one)
-        Err(_) => run_cli(Cli::parse()),
+        Err(_) => run(),
     }
 }
 
@@ -236,11 +236,6 @@ fn run_cli(cli: Cli) -> ExitCode {
         Command::Plot { file, vars, out } => run_plot(&file, &vars, &out),
         Command::Sweep(args) => run_sweep(&args, dirs),
     }
-}
-
-/// The file of `--out`: none for standard output (no option, or `-`).
-fn out_file(out: &Option<PathBuf>) -> Option<&std::path::Path> {
-    out.as_deref().filter(|p| p.as_os_str() != "-")
 }
 
 fn use_color(choice: &str) -> bool {
