@@ -54,6 +54,20 @@ pub struct Sorted {
     /// Number of alias equations (`a = b`, `a = -b`) eliminated before
     /// matching.
     pub aliases: usize,
+    /// The discrete variables (held between events, in the order of the
+    /// discrete state), and the discrete update: one assignment per
+    /// discrete variable, in an order where each reads only the discrete
+    /// variables assigned before it (and any through `pre`).
+    pub discrete: Vec<VarId>,
+    pub discrete_steps: Vec<DiscreteStep>,
+}
+
+/// `var := value` of the discrete update, from flat equation `equation`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscreteStep {
+    pub var: VarId,
+    pub value: Expr,
+    pub equation: usize,
 }
 
 /// An alias: `variable = ±root`, from flat equation `equation`.
@@ -73,7 +87,9 @@ struct Alias {
 fn eliminate_aliases(
     m: &FlatModel,
     is_state: &dyn Fn(VarId) -> bool,
+    discrete_eq: &[bool],
 ) -> (Vec<(usize, Expr, Expr)>, Vec<Alias>) {
+    let continuous = |v: VarId| m.vars[v].variability == Variability::Continuous;
     let pair = |l: &Expr, r: &Expr| -> Option<(VarId, VarId, bool)> {
         use Expr::*;
         match (l, r) {
@@ -103,10 +119,13 @@ fn eliminate_aliases(
     let mut parent: HashMap<VarId, (VarId, bool)> = HashMap::new();
     let mut removed: Vec<Option<VarId>> = vec![None; m.equations.len()];
     for (i, e) in m.equations.iter().enumerate() {
+        if discrete_eq[i] {
+            continue;
+        }
         let Some((a, b, neg)) = pair(&e.lhs, &e.rhs) else {
             continue;
         };
-        if a == b || !m.is_unknown(a) || !m.is_unknown(b) {
+        if a == b || !continuous(a) || !continuous(b) {
             continue;
         }
         let ((ra, na), (rb, nb)) = (find(&parent, a), find(&parent, b));
@@ -130,7 +149,7 @@ fn eliminate_aliases(
         .equations
         .iter()
         .enumerate()
-        .filter(|(i, _)| removed[*i].is_none())
+        .filter(|(i, _)| removed[*i].is_none() && !discrete_eq[*i])
         .map(|(i, e)| (i, substitute(&e.lhs, &lookup), substitute(&e.rhs, &lookup)))
         .collect();
     let aliases = removed
@@ -189,12 +208,15 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
     }
     states.sort();
     let is_state = |v: VarId| states.binary_search(&v).is_ok();
-    let (eqs, aliases) = eliminate_aliases(m, &is_state);
+    let (discrete, discrete_steps, discrete_eq) = discrete_update(m)?;
+    check_reinits(m, &is_state)?;
+    let (eqs, aliases) = eliminate_aliases(m, &is_state, &discrete_eq);
     let aliased: std::collections::HashSet<VarId> = aliases.iter().map(|a| a.var).collect();
     // The unknowns: derivatives of states, and non-state variables.
     let mut unknowns: Vec<Unknown> = states.iter().map(|&v| Unknown::Der(v)).collect();
     for v in m.unknowns() {
-        if !is_state(v) && !aliased.contains(&v) {
+        if m.vars[v].variability == Variability::Continuous && !is_state(v) && !aliased.contains(&v)
+        {
             unknowns.push(Unknown::Var(v));
         }
     }
@@ -327,25 +349,197 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
             equation: a.equation,
         });
     }
-    // Discrete variables are not supported by the solver yet.
-    for v in m.unknowns() {
-        if m.vars[v].variability == Variability::Discrete {
-            return Err(vec![Diagnostic::error(
-                format!(
-                    "`{}`: discrete variables are not supported yet",
-                    m.vars[v].name
-                ),
-                m.vars[v].span,
-                "declared here",
-            )]);
-        }
-    }
     Ok(Sorted {
         states,
         algebraic,
         steps,
         aliases: aliases.len(),
+        discrete,
+        discrete_steps,
     })
+}
+
+/// The discrete variables, their update in order, and which flat
+/// equations it takes. Each discrete variable is given by an equation
+/// with the variable alone on one side (`v = …` or `… = v`; a when-equation
+/// gives `v = if … else pre(v)`); a matching picks one per variable, the
+/// other equations stay continuous and read the discrete variables as
+/// known. The assignments are ordered so that each reads the discrete
+/// variables it needs after they are assigned (reads through `pre` are of
+/// the values before the event and impose no order); a cycle is an error.
+#[allow(clippy::type_complexity)]
+fn discrete_update(
+    m: &FlatModel,
+) -> Result<(Vec<VarId>, Vec<DiscreteStep>, Vec<bool>), Vec<Diagnostic>> {
+    let discrete: Vec<VarId> = m
+        .unknowns()
+        .filter(|&v| m.vars[v].variability == Variability::Discrete)
+        .collect();
+    let mut discrete_eq = vec![false; m.equations.len()];
+    if discrete.is_empty() {
+        return Ok((discrete, Vec::new(), discrete_eq));
+    }
+    let col: HashMap<VarId, usize> = discrete.iter().enumerate().map(|(i, &v)| (v, i)).collect();
+    // candidates: the discrete variables alone on a side of each equation
+    let side = |e: &Expr| match e {
+        Expr::Var(v) => col.get(v).copied(),
+        _ => None,
+    };
+    let inc: Vec<Vec<usize>> = m
+        .equations
+        .iter()
+        .map(|e| {
+            let mut c: Vec<usize> = [side(&e.lhs), side(&e.rhs)].into_iter().flatten().collect();
+            c.dedup();
+            c
+        })
+        .collect();
+    let n = discrete.len();
+    let mut eq_of: Vec<Option<usize>> = vec![None; n];
+    let mut var_of: Vec<Option<usize>> = vec![None; m.equations.len()];
+    // when-equations first: they give their variable
+    for (e, eq) in m.equations.iter().enumerate() {
+        if eq.origin.kind == crate::flat::OriginKind::When {
+            if let Some(c) = side(&eq.lhs) {
+                if eq_of[c].is_none() {
+                    eq_of[c] = Some(e);
+                    var_of[e] = Some(c);
+                }
+            }
+        }
+    }
+    let mut visited = Visited::new(n);
+    for e in 0..m.equations.len() {
+        if var_of[e].is_none() && !inc[e].is_empty() {
+            augment(e, &inc, &mut eq_of, &mut var_of, &mut visited);
+        }
+    }
+    let mut diags = Vec::new();
+    for (c, &v) in discrete.iter().enumerate() {
+        if eq_of[c].is_none() {
+            diags.push(
+                Diagnostic::error(
+                    format!(
+                        "no equation gives the discrete variable `{}`",
+                        m.vars[v].name
+                    ),
+                    m.vars[v].span,
+                    "declared here",
+                )
+                .with_help(
+                    "a discrete (Integer, Boolean or `discrete`) variable needs an equation                      `v = expression`, or an assignment in a when-equation",
+                ),
+            );
+        }
+    }
+    if !diags.is_empty() {
+        return Err(diags);
+    }
+    let mut value_of: Vec<Expr> = Vec::with_capacity(n);
+    for (c, &v) in discrete.iter().enumerate() {
+        let e = eq_of[c].unwrap_or_default();
+        discrete_eq[e] = true;
+        let eq = &m.equations[e];
+        value_of.push(if eq.lhs == Expr::Var(v) {
+            eq.rhs.clone()
+        } else {
+            eq.lhs.clone()
+        });
+    }
+    // order: a variable after the discrete variables it reads (not
+    // through pre)
+    let deps: Vec<Vec<usize>> = value_of
+        .iter()
+        .map(|e| {
+            let mut d = Vec::new();
+            reads_now(e, &mut |v| {
+                if let Some(&c) = col.get(&v) {
+                    d.push(c);
+                }
+            });
+            d.sort();
+            d.dedup();
+            d
+        })
+        .collect();
+    let mut steps = Vec::with_capacity(n);
+    for block in tarjan(&deps) {
+        let cyclic = block.len() > 1 || deps[block[0]].contains(&block[0]);
+        if cyclic {
+            let names: Vec<String> = block
+                .iter()
+                .map(|&c| format!("`{}`", m.vars[discrete[c]].name))
+                .collect();
+            let first = discrete[block[0]];
+            return Err(vec![Diagnostic::error(
+                format!(
+                    "the discrete variables {} depend on each other at the same instant",
+                    names.join(", ")
+                ),
+                m.equations[eq_of[block[0]].unwrap_or_default()].origin.span,
+                "in this equation",
+            )
+            .with_label(m.vars[first].span, "declared here")
+            .with_help("break the loop with `pre(…)` on one of them")]);
+        }
+        let c = block[0];
+        steps.push(DiscreteStep {
+            var: discrete[c],
+            value: value_of[c].clone(),
+            equation: eq_of[c].unwrap_or_default(),
+        });
+    }
+    Ok((discrete, steps, discrete_eq))
+}
+
+/// The variables `e` reads at the instant, not through `pre`.
+fn reads_now(e: &Expr, f: &mut dyn FnMut(VarId)) {
+    match e {
+        Expr::Var(v) => f(*v),
+        Expr::Builtin(crate::flat::Builtin::Pre, _) => {}
+        Expr::Unary(_, a) => reads_now(a, f),
+        Expr::Binary(_, a, b) => {
+            reads_now(a, f);
+            reads_now(b, f);
+        }
+        Expr::If(bs, o) => {
+            for (c, v) in bs {
+                reads_now(c, f);
+                reads_now(v, f);
+            }
+            reads_now(o, f);
+        }
+        Expr::Builtin(_, args) => {
+            for a in args {
+                reads_now(a, f);
+            }
+        }
+        _ => {}
+    }
+}
+
+/// `reinit` acts on states only (MLS §8.3.6).
+fn check_reinits(m: &FlatModel, is_state: &dyn Fn(VarId) -> bool) -> Result<(), Vec<Diagnostic>> {
+    let diags: Vec<Diagnostic> = m
+        .reinits
+        .iter()
+        .filter(|r| !is_state(r.state))
+        .map(|r| {
+            Diagnostic::error(
+                format!(
+                    "`reinit({}, …)`: `{}` is not a state (it appears under no `der`)",
+                    m.vars[r.state].name, m.vars[r.state].name
+                ),
+                r.origin.span,
+                "here",
+            )
+        })
+        .collect();
+    if diags.is_empty() {
+        Ok(())
+    } else {
+        Err(diags)
+    }
 }
 
 /// The columns visited by one search for an augmenting path: a stamp per

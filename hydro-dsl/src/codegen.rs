@@ -53,6 +53,8 @@ fn f1(b: Builtin, a: TokenStream) -> TokenStream {
         Cosh => quote!((#a).cosh()),
         Tanh => quote!((#a).tanh()),
         NoEvent | Smooth | Min | Max | Atan2 => a,
+        // (lowered to their own instructions, never to `F1`)
+        Pre | Initial | Terminal | Sample => quote!(f64::NAN),
     }
 }
 
@@ -126,7 +128,13 @@ fn program(
     let leaf = |op: &Op| {
         matches!(
             op,
-            Op::Const(_) | Op::Time | Op::State(_) | Op::Alg(_) | Op::Param(_) | Op::Mode(_)
+            Op::Const(_)
+                | Op::Time
+                | Op::State(_)
+                | Op::Alg(_)
+                | Op::Param(_)
+                | Op::Mode(_)
+                | Op::Disc(_)
         )
     };
     let part_size = part_size.max(1);
@@ -327,6 +335,14 @@ fn program(
                 let (c, a, e) = (r(c), r(a), r(e));
                 quote!(if #c != 0.0 { #a } else { #e })
             }
+            Op::Disc(k) => {
+                let k = usize_lit(k as usize);
+                quote!(self.d[#k].get())
+            }
+            Op::Sample(s, iv, a) => {
+                let (s, iv, a) = (r(s), r(iv), r(a));
+                b(quote!(#a != 0.0 && ::hydro::dsl::ir::sample_instant(t, #s, #iv)))
+            }
         };
         if leaf(&op) {
             read.insert(i, value);
@@ -474,6 +490,10 @@ fn builtin_variant(b: Builtin) -> &'static str {
         Max => "Max",
         NoEvent => "NoEvent",
         Smooth => "Smooth",
+        Pre => "Pre",
+        Initial => "Initial",
+        Terminal => "Terminal",
+        Sample => "Sample",
     }
 }
 
@@ -947,6 +967,135 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             }
         }
     };
+    // The discrete state, only where the model reads one (cells: the model
+    // keeps it, and evaluation takes `&self`).
+    let has_disc = tape.ops.iter().any(|o| matches!(o, Op::Disc(_)));
+    let nd = tape.n_discrete();
+    let nd_all = usize_lit(nd + Tape::N_FLAGS);
+    let ns = usize_lit(tape.samples.len());
+    let samples: Vec<TokenStream> = tape
+        .samples
+        .iter()
+        .map(|(s, i)| {
+            let (s, i) = (param_expr(s, &pv), param_expr(i, &pv));
+            quote!((#s, #i))
+        })
+        .collect();
+    let (disc_field, disc_init, disc_inherent, disc_fns) = if !has_disc {
+        (
+            TokenStream::new(),
+            TokenStream::new(),
+            TokenStream::new(),
+            TokenStream::new(),
+        )
+    } else {
+        let nr = tape.reinits.len();
+        let nrr = 2 * nr + tape.terminates.len();
+        let results: Vec<Reg> = tape
+            .update
+            .iter()
+            .copied()
+            .chain(tape.reinits.iter().flat_map(|r| [r.0, r.2]))
+            .chain(tape.terminates.iter().map(|t| t.0))
+            .collect();
+        let update_body = emit(
+            &tape.prog_update,
+            &results,
+            entry("update", &[("d", nd), ("rr", nrr)]),
+            &|k, v| {
+                if k < nd {
+                    let i = usize_lit(k);
+                    quote!(d[#i] = #v;)
+                } else {
+                    let i = usize_lit(k - nd);
+                    quote!(rr[#i] = #v;)
+                }
+            },
+        );
+        let nd_lit = usize_lit(nd);
+        let nrr_lit = usize_lit(nrr.max(1));
+        let flag = |f: usize| usize_lit(nd + f);
+        let (fi, fs, ft) = (
+            flag(Tape::FLAG_INITIAL),
+            flag(Tape::FLAG_INSTANT),
+            flag(Tape::FLAG_TERMINAL),
+        );
+        let reinit_apply: Vec<TokenStream> = tape
+            .reinits
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let (c, v, s) = (
+                    usize_lit(2 * i),
+                    usize_lit(2 * i + 1),
+                    usize_lit(r.1 as usize),
+                );
+                quote!(if rr[#c] != 0.0 { x_new[#s] = rr[#v]; effects.reinit = true; })
+            })
+            .collect();
+        let term_check: Vec<TokenStream> = (0..tape.terminates.len())
+            .map(|j| {
+                let (k, jl) = (usize_lit(2 * nr + j), usize_lit(j));
+                quote!(if effects.terminate.is_none() && rr[#k] != 0.0 { effects.terminate = Some(#jl); })
+            })
+            .collect();
+        let names: Vec<&str> = tape.discrete_names.iter().map(String::as_str).collect();
+        let messages: Vec<&str> = tape.terminates.iter().map(|t| t.1.as_str()).collect();
+        let starts: Vec<TokenStream> = tape
+            .discrete_start
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let v = param_expr(e, &quote!(self.p));
+                let i = usize_lit(i);
+                quote!(d[#i] = #v;)
+            })
+            .collect();
+        (
+            quote!(d: [::core::cell::Cell<f64>; #nd_all],),
+            quote!(d: ::core::array::from_fn(|_| ::core::cell::Cell::new(0.0)),),
+            quote! {
+                /// The discrete update's new values and effects.
+                #[inline(never)]
+                fn update_values(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], d: &mut [f64], rr: &mut [f64]) {
+                    #update_body
+                }
+            },
+            quote! {
+                fn n_discrete(&self) -> usize { #nd_lit }
+                fn discrete_name(&self, i: usize) -> &str { let names: &[&str] = &[#(#names),*]; names[i] }
+                fn discrete_start(&self, d: &mut [f64]) { #(#starts)* }
+                fn discrete(&self, d: &mut [f64]) {
+                    for (v, c) in d.iter_mut().zip(&self.d[..#nd_lit]) { *v = c.get(); }
+                }
+                fn set_discrete(&self, d: &[f64]) {
+                    for (c, v) in self.d[..#nd_lit].iter().zip(d) { c.set(*v); }
+                }
+                fn discrete_update(
+                    &self, t: f64, x: &[f64], z: &[f64], modes: &[bool],
+                    flags: ::hydro::model::EventFlags, d: &mut [f64], x_new: &mut [f64],
+                ) -> ::hydro::model::UpdateEffects {
+                    let b = |v: bool| if v { 1.0 } else { 0.0 };
+                    self.d[#fi].set(b(flags.initial));
+                    self.d[#fs].set(b(flags.instant));
+                    self.d[#ft].set(b(flags.terminal));
+                    let mut rr = [0.0f64; #nrr_lit];
+                    self.update_values(t, x, z, modes, d, &mut rr);
+                    self.d[#fi].set(0.0);
+                    self.d[#fs].set(0.0);
+                    self.d[#ft].set(0.0);
+                    let mut effects = ::hydro::model::UpdateEffects::default();
+                    #(#reinit_apply)*
+                    #(#term_check)*
+                    effects
+                }
+                fn terminate_message(&self, i: usize) -> &str {
+                    let m: &[&str] = &[#(#messages),*];
+                    m.get(i).copied().unwrap_or("")
+                }
+            },
+        )
+    };
     // Named parameter indices: `Fig16::F_A`, `Fig16::cylA_m`.
     // Names the impl already uses are taken.
     let mut used: std::collections::HashSet<String> = [
@@ -1006,6 +1155,8 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             pinned: [Option<f64>; #np],
             th: [f64; #nzc],
             nom: [f64; #nn_lit],
+            sm: [(f64, f64); #ns],
+            #disc_field
         }
 
         #[allow(non_upper_case_globals, unused_parens, unused_variables, unused_mut, unused_assignments, dead_code, clippy::all)]
@@ -1049,6 +1200,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
 
             #helpers
             #recompute_parts
+            #disc_inherent
 
             fn recompute(&mut self) {
                 let mut p = [0.0f64; #np];
@@ -1057,13 +1209,14 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 let p = &self.p;
                 let _ = p;
                 self.th = [#(#thresholds),*];
+                self.sm = [#(#samples),*];
                 self.nom = [#(#nominals),*];
             }
         }
 
         impl ::core::default::Default for #ty {
             fn default() -> Self {
-                let mut m = #ty { p: [0.0; #np], pinned: [None; #np], th: [0.0; #nzc], nom: [f64::NAN; #nn_lit] };
+                let mut m = #ty { p: [0.0; #np], pinned: [None; #np], th: [0.0; #nzc], nom: [f64::NAN; #nn_lit], sm: [(0.0, 0.0); #ns], #disc_init };
                 m.recompute();
                 m
             }
@@ -1127,7 +1280,8 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             }
             fn is_time_relation(&self, i: usize) -> bool { Self::TIME_RELATION[i] }
             fn next_time_event(&self, t: f64) -> f64 {
-                self.th.iter().copied().filter(|c| c.is_finite() && *c > t).fold(f64::INFINITY, f64::min)
+                let te = self.th.iter().copied().filter(|c| c.is_finite() && *c > t).fold(f64::INFINITY, f64::min);
+                self.sm.iter().fold(te, |te, &(s, i)| te.min(::hydro::dsl::ir::next_sample(t, s, i)))
             }
             fn time_event_modes(&self, t: f64, modes: &mut [bool]) {
                 #(#after)*
@@ -1135,6 +1289,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
             fn outputs(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], y: &mut [f64]) {
                 #out_body
             }
+            #disc_fns
         }
     }
 }

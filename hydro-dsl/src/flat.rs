@@ -74,6 +74,17 @@ pub enum Builtin {
     Max,
     NoEvent,
     Smooth,
+    /// `pre(v)`: the value of the discrete variable `v` before the event
+    /// (its value held since the last event); of a continuous variable,
+    /// its value at the event.
+    Pre,
+    /// `initial()`: true in the discrete update at initialization.
+    Initial,
+    /// `terminal()`: true in the discrete update at the end of the run.
+    Terminal,
+    /// `sample(start, interval)`: true in the first pass of the event at
+    /// `start + k·interval`, k = 0, 1, …
+    Sample,
 }
 
 impl Builtin {
@@ -127,13 +138,18 @@ impl Builtin {
             Max => "max",
             NoEvent => "noEvent",
             Smooth => "smooth",
+            Pre => "pre",
+            Initial => "initial",
+            Terminal => "terminal",
+            Sample => "sample",
         }
     }
 
     /// Number of arguments.
     pub fn arity(self) -> usize {
         match self {
-            Builtin::Atan2 | Builtin::Min | Builtin::Max | Builtin::Smooth => 2,
+            Builtin::Atan2 | Builtin::Min | Builtin::Max | Builtin::Smooth | Builtin::Sample => 2,
+            Builtin::Initial | Builtin::Terminal => 0,
             _ => 1,
         }
     }
@@ -156,6 +172,41 @@ pub enum Expr {
 impl Expr {
     pub fn bin(op: BinOp, a: Expr, b: Expr) -> Expr {
         Expr::Binary(op, Box::new(a), Box::new(b))
+    }
+
+    /// `pre`, `initial()`, `terminal()` or `sample`: a value of the
+    /// discrete update at events, never of parameters alone.
+    pub fn is_event_operator(&self) -> bool {
+        matches!(
+            self,
+            Expr::Builtin(
+                Builtin::Pre | Builtin::Initial | Builtin::Terminal | Builtin::Sample,
+                _
+            )
+        )
+    }
+
+    /// The expression with every sub-expression for which `f` gives a
+    /// replacement replaced (outermost first).
+    pub fn replace(&self, f: &dyn Fn(&Expr) -> Option<Expr>) -> Expr {
+        if let Some(r) = f(self) {
+            return r;
+        }
+        match self {
+            Expr::Unary(op, a) => Expr::Unary(*op, Box::new(a.replace(f))),
+            Expr::Binary(op, a, b) => Expr::bin(*op, a.replace(f), b.replace(f)),
+            Expr::If(branches, e) => Expr::If(
+                branches
+                    .iter()
+                    .map(|(c, v)| (c.replace(f), v.replace(f)))
+                    .collect(),
+                Box::new(e.replace(f)),
+            ),
+            Expr::Builtin(b, args) => {
+                Expr::Builtin(*b, args.iter().map(|a| a.replace(f)).collect())
+            }
+            other => other.clone(),
+        }
     }
 
     /// Visit every sub-expression (pre-order).
@@ -204,6 +255,9 @@ pub enum OriginKind {
     Connection,
     /// A flow variable of a connector that is connected nowhere.
     Unconnected,
+    /// An assignment of a when-equation (`v = if <it fires> then e else
+    /// pre(v)`), or the condition of one (`$when3 = h < 0`).
+    When,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -338,6 +392,30 @@ pub struct FlatModel {
     pub experiment: Experiment,
     /// What flattening warns of (the use of an obsolete class).
     pub warnings: Vec<crate::diagnostic::Diagnostic>,
+    /// The `reinit(x, e)` of when-equations, each with the condition under
+    /// which it acts (its branch fires).
+    pub reinits: Vec<Reinit>,
+    /// The `terminate(message)` of when-equations.
+    pub terminates: Vec<Terminate>,
+}
+
+/// `reinit(state, value)` in a when-equation, acting where `condition`
+/// holds (the branch fires at this event).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reinit {
+    pub condition: Expr,
+    pub state: VarId,
+    pub value: Expr,
+    pub origin: Origin,
+}
+
+/// `terminate(message)` in a when-equation: the run ends successfully at
+/// the event where `condition` holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Terminate {
+    pub condition: Expr,
+    pub message: String,
+    pub origin: Origin,
 }
 
 impl FlatModel {
@@ -458,6 +536,7 @@ impl FlatModel {
                     OriginKind::Binding => "binding ",
                     OriginKind::Connection => "connection ",
                     OriginKind::Unconnected => "unconnected flow ",
+                    OriginKind::When => "when ",
                 };
                 let loc = sources
                     .map(|m| m.location(e.origin.span))
@@ -491,6 +570,23 @@ impl FlatModel {
                 "  assert({}, {}{level});",
                 self.expr_text(&a.condition),
                 self.message_text(&a.message)
+            );
+        }
+        for r in &self.reinits {
+            let _ = writeln!(
+                s,
+                "  when {} then reinit({}, {}); end when;",
+                self.expr_text(&r.condition),
+                self.vars[r.state].name,
+                self.expr_text(&r.value)
+            );
+        }
+        for t in &self.terminates {
+            let _ = writeln!(
+                s,
+                "  when {} then terminate(\"{}\"); end when;",
+                self.expr_text(&t.condition),
+                escape(&t.message)
             );
         }
         let _ = writeln!(s, "end {};", self.name);

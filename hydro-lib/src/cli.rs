@@ -454,7 +454,7 @@ pub fn stats_text(s: &crate::Stats, wall: std::time::Duration) -> String {
         "steps: {} (rejected: {} by the error test, {} by Newton convergence)\n\
          steps at each order: {}\n\
          right-hand side evaluations: {}, Jacobian evaluations: {}, LU factorizations: {}\n\
-         Newton iterations: {}, events: {} ({} time events)\n\
+         Newton iterations: {}, events: {} ({} time events, {} changing the discrete state)\n\
          wall time: {:.3} s",
         s.steps,
         s.rejected_error_test,
@@ -466,6 +466,7 @@ pub fn stats_text(s: &crate::Stats, wall: std::time::Duration) -> String {
         s.newton_iterations,
         s.events,
         s.time_events,
+        s.discrete_events,
         wall.as_secs_f64()
     )
 }

@@ -11,7 +11,9 @@ use hydro_dsl::ir::Tape;
 use hydro_dsl::library::Library;
 use hydro_dsl::{analysis, flatten, ir};
 
-use crate::model::{CheckInfo, CheckKind, CheckLevel, Format, Model, ValueType};
+use crate::model::{
+    CheckInfo, CheckKind, CheckLevel, EventFlags, Format, Model, UpdateEffects, ValueType,
+};
 use hydro_dsl::flat::{self, BaseType};
 use hydro_dsl::ir::MessageOp;
 
@@ -28,6 +30,10 @@ pub struct InterpretedModel {
     /// Nominal values of `[x; z]` (NaN where none is declared).
     nominal: Vec<f64>,
     regs: RefCell<Vec<f64>>,
+    /// The discrete state and the flags of the update after it.
+    d: RefCell<Vec<f64>>,
+    /// The samples' (start, interval).
+    samples: Vec<(f64, f64)>,
 }
 
 /// Everything a front end needs to report compile errors: the diagnostics
@@ -106,6 +112,7 @@ impl InterpretedModel {
     pub fn new(tape: Tape) -> InterpretedModel {
         let pattern = tape.jac.iter().map(|&(r, c, _)| (r, c)).collect();
         let regs = RefCell::new(vec![0.0; tape.ops.len()]);
+        let d = RefCell::new(vec![0.0; tape.n_discrete() + Tape::N_FLAGS]);
         let mut m = InterpretedModel {
             p: Vec::new(),
             overrides: Vec::new(),
@@ -113,6 +120,8 @@ impl InterpretedModel {
             nominal: Vec::new(),
             pattern,
             regs,
+            d,
+            samples: Vec::new(),
             tape,
         };
         m.recompute();
@@ -133,6 +142,12 @@ impl InterpretedModel {
                 Some((c, _)) => Tape::eval_start(c, &self.p),
                 None => f64::NAN,
             })
+            .collect();
+        self.samples = self
+            .tape
+            .samples
+            .iter()
+            .map(|(s, i)| (Tape::eval_start(s, &self.p), Tape::eval_start(i, &self.p)))
             .collect();
         self.nominal = self
             .tape
@@ -157,7 +172,8 @@ impl InterpretedModel {
         out: &mut [f64],
     ) {
         let mut regs = self.regs.borrow_mut();
-        self.tape.run(prog, t, x, z, &self.p, modes, &mut regs);
+        self.tape
+            .run(prog, t, x, z, &self.p, &self.d.borrow(), modes, &mut regs);
         for &(row, col, r) in entries {
             out[row + col * rows] = regs[r as usize];
         }
@@ -282,8 +298,16 @@ impl Model for InterpretedModel {
     }
     fn checks(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], holds: &mut [bool]) {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_checks, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_checks,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (h, c) in holds.iter_mut().zip(&self.tape.checks) {
             *h = regs[c.cond as usize] != 0.0;
         }
@@ -293,8 +317,16 @@ impl Model for InterpretedModel {
             return String::new();
         };
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_checks, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_checks,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         let mut out = String::new();
         for part in &c.message {
             match part {
@@ -349,8 +381,16 @@ impl Model for InterpretedModel {
     }
     fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_init, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_init,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (d, &r) in res.iter_mut().zip(&self.tape.init_res) {
             *d = regs[r as usize];
         }
@@ -370,8 +410,16 @@ impl Model for InterpretedModel {
     }
     fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_eval, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_eval,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (d, &r) in dx.iter_mut().zip(&self.tape.f) {
             *d = regs[r as usize];
         }
@@ -409,8 +457,16 @@ impl Model for InterpretedModel {
         values: &mut [f64],
     ) -> bool {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_jac, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_jac,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (v, &(_, _, r)) in values.iter_mut().zip(&self.tape.jac) {
             *v = regs[r as usize];
         }
@@ -418,8 +474,16 @@ impl Model for InterpretedModel {
     }
     fn zero_crossings(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], zc: &mut [f64]) {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_zc, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_zc,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (o, rel) in zc.iter_mut().zip(&self.tape.relations) {
             *o = regs[rel.zc as usize];
         }
@@ -432,11 +496,88 @@ impl Model for InterpretedModel {
         self.tape.relations[i].time_event.is_some()
     }
     fn next_time_event(&self, t: f64) -> f64 {
-        self.thresholds
+        let te = self
+            .thresholds
             .iter()
             .copied()
             .filter(|c| c.is_finite() && *c > t)
-            .fold(f64::INFINITY, f64::min)
+            .fold(f64::INFINITY, f64::min);
+        self.samples
+            .iter()
+            .fold(te, |te, &(s, i)| te.min(ir::next_sample(t, s, i)))
+    }
+    fn n_discrete(&self) -> usize {
+        self.tape.n_discrete()
+    }
+    fn discrete_name(&self, i: usize) -> &str {
+        &self.tape.discrete_names[i]
+    }
+    fn discrete_start(&self, d: &mut [f64]) {
+        for (v, e) in d.iter_mut().zip(&self.tape.discrete_start) {
+            *v = Tape::eval_start(e, &self.p);
+        }
+    }
+    fn discrete(&self, d: &mut [f64]) {
+        d.copy_from_slice(&self.d.borrow()[..self.tape.n_discrete()]);
+    }
+    fn set_discrete(&self, d: &[f64]) {
+        let nd = self.tape.n_discrete();
+        self.d.borrow_mut()[..nd].copy_from_slice(&d[..nd]);
+    }
+    fn discrete_update(
+        &self,
+        t: f64,
+        x: &[f64],
+        z: &[f64],
+        modes: &[bool],
+        flags: EventFlags,
+        d: &mut [f64],
+        x_new: &mut [f64],
+    ) -> UpdateEffects {
+        let nd = self.tape.n_discrete();
+        let b = |v: bool| if v { 1.0 } else { 0.0 };
+        {
+            let mut held = self.d.borrow_mut();
+            held[nd + Tape::FLAG_INITIAL] = b(flags.initial);
+            held[nd + Tape::FLAG_INSTANT] = b(flags.instant);
+            held[nd + Tape::FLAG_TERMINAL] = b(flags.terminal);
+        }
+        let mut regs = self.regs.borrow_mut();
+        self.tape.run(
+            &self.tape.prog_update,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
+        {
+            let mut held = self.d.borrow_mut();
+            for f in 0..Tape::N_FLAGS {
+                held[nd + f] = 0.0;
+            }
+        }
+        for (v, &r) in d.iter_mut().zip(&self.tape.update) {
+            *v = regs[r as usize];
+        }
+        let mut effects = UpdateEffects::default();
+        for &(c, k, v) in &self.tape.reinits {
+            if regs[c as usize] != 0.0 {
+                x_new[k as usize] = regs[v as usize];
+                effects.reinit = true;
+            }
+        }
+        effects.terminate = self
+            .tape
+            .terminates
+            .iter()
+            .position(|&(c, _)| regs[c as usize] != 0.0);
+        effects
+    }
+    fn terminate_message(&self, i: usize) -> &str {
+        self.tape.terminates.get(i).map_or("", |t| t.1.as_str())
     }
     fn time_event_modes(&self, t: f64, modes: &mut [bool]) {
         for (i, rel) in self.tape.relations.iter().enumerate() {
@@ -448,8 +589,16 @@ impl Model for InterpretedModel {
     }
     fn outputs(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], y: &mut [f64]) {
         let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(&self.tape.prog_out, t, x, z, &self.p, modes, &mut regs);
+        self.tape.run(
+            &self.tape.prog_out,
+            t,
+            x,
+            z,
+            &self.p,
+            &self.d.borrow(),
+            modes,
+            &mut regs,
+        );
         for (o, (_, r)) in y.iter_mut().zip(&self.tape.outputs) {
             *o = regs[*r as usize];
         }

@@ -61,6 +61,23 @@
 //! A time relation still has a zero-crossing value (e.g. `time - c`); the
 //! solver ignores it for root finding.
 //!
+//! # The discrete state
+//!
+//! The discrete variables (Boolean, Integer and `discrete` ones, and those
+//! a when-equation assigns) hold their values between events: they are
+//! the *discrete state* `d` ([`Model::n_discrete`]). Unlike the modes, the
+//! model keeps it, as an FMU does: every evaluation function reads the
+//! values [`Model::set_discrete`] set last (the model keeps them in `Cell`s,
+//! as evaluation takes `&self`). At initialization and at every event the
+//! solver calls [`Model::discrete_update`], which computes the new values
+//! from the held ones (the `pre` values), the `reinit` of states and
+//! `terminate`, and iterates (MLS §8.6): it sets the new values as the held
+//! ones, re-solves the algebraic unknowns, flips the modes that changed,
+//! and updates again, until neither the discrete state nor a mode changes.
+//! Samples (`sample(start, interval)`) are time events at
+//! `start + k·interval`, true in the first pass of their event only
+//! ([`EventFlags::instant`]).
+//!
 //! # Hot calls
 //!
 //! [`Model::eval`], [`Model::jacobian_dense`], [`Model::jacobian_sparse`],
@@ -355,6 +372,24 @@ fn printf(x: f64, spec: &str) -> String {
     }
 }
 
+/// What a pass of the discrete update is for: Modelica's `initial()` and
+/// `terminal()`, and whether samples are active (the first pass of an
+/// event; `sample(start, interval)` is true there at its instants).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EventFlags {
+    pub initial: bool,
+    pub instant: bool,
+    pub terminal: bool,
+}
+
+/// What a pass of the discrete update did beside the discrete state: a
+/// `reinit` set a state, a `terminate` (its index) acted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct UpdateEffects {
+    pub reinit: bool,
+    pub terminate: Option<usize>,
+}
+
 /// A semi-explicit index-1 DAE (or an ODE), as the solver sees it.
 ///
 /// See the [module documentation](self) for the mathematical form, the layout
@@ -572,6 +607,53 @@ pub trait Model {
     /// value just after `t`. Other modes must be left untouched.
     fn time_event_modes(&self, _t: f64, _modes: &mut [bool]) {}
 
+    // ----- the discrete state (see the module documentation) ---------------
+
+    /// Number of discrete variables held between events.
+    fn n_discrete(&self) -> usize {
+        0
+    }
+
+    /// The name of discrete variable `i` (`$when3` for the hidden condition
+    /// of a when-equation).
+    fn discrete_name(&self, _i: usize) -> &str {
+        ""
+    }
+
+    /// The start values of the discrete variables into `d` (length
+    /// [`Model::n_discrete`]): their `pre` values at initialization.
+    fn discrete_start(&self, _d: &mut [f64]) {}
+
+    /// The discrete state in force into `d`.
+    fn discrete(&self, _d: &mut [f64]) {}
+
+    /// Hold `d` as the discrete state until it is set again: every
+    /// evaluation reads it.
+    fn set_discrete(&self, _d: &[f64]) {}
+
+    /// One pass of the discrete update at `(t, x, z)` with the modes in
+    /// force: the new values of the discrete variables into `d` (their
+    /// `pre` values are the state held), and into `x_new` (a copy of `x` on
+    /// entry) the states a `reinit` sets. Returns what else happened.
+    #[allow(clippy::too_many_arguments)]
+    fn discrete_update(
+        &self,
+        _t: f64,
+        _x: &[f64],
+        _z: &[f64],
+        _modes: &[bool],
+        _flags: EventFlags,
+        _d: &mut [f64],
+        _x_new: &mut [f64],
+    ) -> UpdateEffects {
+        UpdateEffects::default()
+    }
+
+    /// The message of `terminate` number `i` (see [`UpdateEffects`]).
+    fn terminate_message(&self, _i: usize) -> &str {
+        ""
+    }
+
     // ----- checks and scaling ---------------------------------------------
 
     /// The nominal value of unknown `i` of `[x; z]`, NaN where none is
@@ -773,13 +855,16 @@ pub fn modes_from_relations<M: Model + ?Sized>(
     }
 }
 
-/// Name of unknown `k` of `y = [x; z]`.
+/// Name of unknown `k` of `y = [x; z]` (empty for a model without
+/// unknowns).
 pub fn unknown_name<M: Model + ?Sized>(model: &M, k: usize) -> &str {
     let n = model.n_states();
     if k < n {
         model.state_name(k)
-    } else {
+    } else if k - n < model.n_algebraic() {
         model.algebraic_name(k - n)
+    } else {
+        ""
     }
 }
 

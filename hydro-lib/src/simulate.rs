@@ -121,6 +121,9 @@ pub struct Trajectory {
     pub t_reached: f64,
     /// the unknowns `[x; z]` at `t_reached`
     pub final_state: Vec<f64>,
+    /// where a `terminate` of the model ended the run (successfully): the
+    /// time and its message
+    pub terminated: Option<(f64, String)>,
 }
 
 impl Trajectory {
@@ -256,6 +259,7 @@ impl<'a, M: Model> Recorder<'a, M> {
         traj.stats = s.stats;
         traj.t_reached = s.t;
         traj.final_state = s.y;
+        traj.terminated = s.terminated;
         traj
     }
 }

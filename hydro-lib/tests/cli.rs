@@ -775,15 +775,16 @@ fn check_reports_unsupported_constructs_per_model_and_accepts_required_parameter
     let file = d.join("two.hyd");
     std::fs::write(
         &file,
-        "model Fine\n  parameter Real k \"no default: given where it is used\";\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -k * x;\nend Fine;\n\nmodel Hybrid\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -x;\n  when x < 0.5 then\n    reinit(x, 1);\n  end when;\nend Hybrid;\n\nmodel Uses\n  Fine f(k = 2);\nend Uses;\n",
+        "model Fine\n  parameter Real k \"no default: given where it is used\";\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -k * x;\nend Fine;\n\nmodel Delayed\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -delay(x, 0.1);\nend Delayed;\n\nmodel Uses\n  Fine f(k = 2);\nend Uses;\n",
     )
     .expect("written");
     let o = run(hydro().args(["check"]).arg(&file));
     assert_eq!(o.code, 1, "{}", o.stderr);
-    // the one model that uses `when` is reported, as not supported, not as
+    // the one model that uses `delay` is reported, as not supported, not as
     // a syntax error; the component without a default for k is fine
     assert!(
-        o.stderr.contains("when-equations are not supported yet"),
+        o.stderr
+            .contains("the built-in function `delay` is not supported yet"),
         "{}",
         o.stderr
     );
@@ -971,4 +972,71 @@ fn a_user_hydro_package_replaces_the_built_in_one() {
     let o = run(hydro().args(args(true)));
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert_eq!(o.stdout.lines().last(), Some("1,20"));
+}
+
+#[test]
+fn hybrid_models_run_from_the_command_line_and_terminate_successfully() {
+    let file = format!("{IDIOMS}/hybrid.hyd");
+    // terminate: exit 0, the message, the rows up to the instant
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Hybrid.Stop",
+        "--t-end",
+        "2",
+        "--dt",
+        "0.1",
+        "--out",
+        "-",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("terminated at t = 0.75") && o.stderr.contains("x reached 0.75"),
+        "{}",
+        o.stderr
+    );
+    let last = o.stdout.lines().last().unwrap_or_default();
+    assert!(last.starts_with("0.75"), "{last}");
+    // Booleans as 0 and 1, Integers as integers; --stats counts the
+    // discrete events
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Hybrid.Thermostat",
+        "--vars",
+        "cooling,switches",
+        "--stats",
+        "--out",
+        "-",
+    ]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let mut values = std::collections::BTreeSet::new();
+    for line in o.stdout.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        values.insert(f[1].to_string());
+        assert!(!f[2].contains('.'), "an Integer: {line}");
+    }
+    assert_eq!(
+        values,
+        ["0", "1"].iter().map(|s| s.to_string()).collect(),
+        "{values:?}"
+    );
+    assert!(
+        o.stderr.contains("changing the discrete state"),
+        "{}",
+        o.stderr
+    );
+    // a model that never settles fails with exit 2, naming the variable
+    let o = run(hydro().args([
+        "simulate",
+        &file,
+        "--model",
+        "Hybrid.Restless",
+        "--out",
+        "-",
+    ]));
+    assert_eq!(o.code, 2, "{}", o.stderr);
+    assert!(o.stderr.contains("`a` kept changing"), "{}", o.stderr);
 }

@@ -14,6 +14,70 @@ use super::value::{self as v, Ty, Value};
 use super::Flattener;
 
 impl<'a> Flattener<'a> {
+    /// `pre(v)`, `edge(b)` (`b and not pre(b)`) and `change(v)`
+    /// (`v <> pre(v)`), element-wise on arrays: `v` must be a variable.
+    fn pre_call(
+        &mut self,
+        name: &str,
+        args: &'a [ast::Arg],
+        span: Span,
+        ctx: &Ctx<'_>,
+    ) -> Result<Value, Diagnostic> {
+        let [ast::Arg::Positional(a)] = args else {
+            return Err(Diagnostic::error(
+                format!("`{name}` takes one argument, a variable"),
+                span,
+                "here",
+            ));
+        };
+        // In an algorithm of a model, `pre(v)` is of the model's variable,
+        // not of the value the algorithm has given it so far: its names
+        // are read without the algorithm's variables (loop iterators stay).
+        let val = match (ctx.locals, ctx.scope.node) {
+            (Some(locals), Some(node)) => {
+                let mut kept = Locals::default();
+                for (n, v) in &locals.vars {
+                    if self.child(node, n).is_none() {
+                        kept.vars.push((n.clone(), v.clone()));
+                    }
+                }
+                self.value(a, &ctx.with_locals(&kept))?
+            }
+            _ => self.value(a, ctx)?,
+        };
+        let vars = &self.vars;
+        array::map(&val, &mut |x, ty| {
+            let Expr::Var(var) = x else {
+                return Err(format!("the argument of `{name}` must be a variable"));
+            };
+            if matches!(
+                vars[var].variability,
+                crate::flat::Variability::Parameter | crate::flat::Variability::Constant
+            ) {
+                return Err(format!(
+                    "the argument of `{name}` must be a variable, `{}` is a parameter",
+                    vars[var].name
+                ));
+            }
+            let pre = Expr::Builtin(Builtin::Pre, vec![Expr::Var(var)]);
+            Ok(match name {
+                "pre" => (pre, ty),
+                "edge" => {
+                    if ty != Ty::Boolean {
+                        return Err(format!(
+                            "`edge` needs a Boolean, `{}` is {}",
+                            vars[var].name,
+                            ty.name()
+                        ));
+                    }
+                    (v::and(Expr::Var(var), v::not(pre)), Ty::Boolean)
+                }
+                _ => (Expr::bin(BinOp::Ne, Expr::Var(var), pre), Ty::Boolean),
+            })
+        })
+        .map_err(|m| Diagnostic::error(m, a.span, "here"))
+    }
+
     pub(super) fn builtin_call(
         &mut self,
         name: &str,
@@ -92,13 +156,56 @@ impl<'a> Flattener<'a> {
                 };
                 return self.value(e, ctx);
             }
-            "initial"
-            | "terminal"
-            | "pre"
-            | "edge"
-            | "change"
-            | "sample"
-            | "reinit"
+            "initial" | "terminal" => {
+                if !args.is_empty() {
+                    return Err(Diagnostic::error(
+                        format!("`{name}()` takes no arguments"),
+                        span,
+                        "here",
+                    ));
+                }
+                let b = if name == "initial" {
+                    Builtin::Initial
+                } else {
+                    Builtin::Terminal
+                };
+                return Ok(Value::Scalar(Expr::Builtin(b, vec![]), Ty::Boolean));
+            }
+            "pre" | "edge" | "change" => return self.pre_call(name, args, span, ctx),
+            "sample" => {
+                let [ast::Arg::Positional(start), ast::Arg::Positional(interval)] = args else {
+                    return Err(Diagnostic::error(
+                        "`sample` takes two arguments: `sample(start, interval)`",
+                        span,
+                        "here",
+                    ));
+                };
+                let (s, _) = self.scalar_value(start, ctx)?;
+                let (i, _) = self.scalar_value(interval, ctx)?;
+                for (e, a) in [(&s, start), (&i, interval)] {
+                    if !self.is_parameter_expr(e) {
+                        return Err(Diagnostic::error(
+                            "the start and interval of `sample` must be parameter expressions",
+                            a.span,
+                            "changes during the simulation",
+                        ));
+                    }
+                }
+                if let Some(iv) = v::constant(&i) {
+                    if iv.is_nan() || iv <= 0.0 {
+                        return Err(Diagnostic::error(
+                            format!("the interval of `sample` must be positive, it is {iv}"),
+                            interval.span,
+                            "here",
+                        ));
+                    }
+                }
+                return Ok(Value::Scalar(
+                    Expr::Builtin(Builtin::Sample, vec![s, i]),
+                    Ty::Boolean,
+                ));
+            }
+            "reinit"
             | "terminate"
             | "delay"
             | "floor"
@@ -412,6 +519,8 @@ impl<'a> Flattener<'a> {
                 }
                 Expr::If(bs, Box::new(d(other)?))
             }
+            // piecewise constant: zero between events
+            e if e.is_event_operator() => Expr::Num(0.0),
             Expr::Builtin(b, args) => {
                 let b = *b;
                 let x = &args[0];
@@ -484,6 +593,9 @@ impl<'a> Flattener<'a> {
                             mul(yy.clone(), yy.clone()),
                         );
                         div(num, den)
+                    }
+                    Builtin::Pre | Builtin::Initial | Builtin::Terminal | Builtin::Sample => {
+                        Expr::Num(0.0)
                     }
                 }
             }

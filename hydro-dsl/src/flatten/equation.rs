@@ -25,14 +25,14 @@ impl<'a> Flattener<'a> {
         }
     }
 
-    fn component_path(&self, scope: Scope) -> String {
+    pub(super) fn component_path(&self, scope: Scope) -> String {
         scope
             .node
             .map(|n| self.nodes[n].path.clone())
             .unwrap_or_default()
     }
 
-    fn equation_inner(
+    pub(super) fn equation_inner(
         &mut self,
         eq: &'a ast::Equation,
         ctx: &Ctx<'_>,
@@ -67,20 +67,21 @@ impl<'a> Flattener<'a> {
                     Ok(())
                 })
             }
-            EquationKind::When { .. } => Err(Diagnostic::error(
-                "when-equations are not supported yet",
-                eq.span,
-                "here",
-            )),
+            EquationKind::When { branches } => {
+                self.when_equation(branches, eq.span, ctx, &origin, out)
+            }
             EquationKind::Call { func, args } => match func.dotted().as_str() {
                 "assert" => {
                     let component = origin.component.clone();
                     self.assertion(args, eq.span, ctx, &Expr::Bool(true), &component)
                 }
                 "terminate" | "reinit" => Err(Diagnostic::error(
-                    format!("`{}` is not supported yet", func.dotted()),
+                    format!(
+                        "`{}` can only be used inside a when-equation",
+                        func.dotted()
+                    ),
                     eq.span,
-                    "here",
+                    "outside a when-equation",
                 )),
                 other => Err(Diagnostic::error(
                     format!("`{other}(…)` cannot be used as an equation"),
@@ -138,7 +139,7 @@ impl<'a> Flattener<'a> {
 
     /// `l = r` of two values: one equation per scalar.
     #[allow(clippy::only_used_in_recursion)]
-    fn equate(
+    pub(super) fn equate(
         &mut self,
         l: Value,
         r: Value,
@@ -192,6 +193,7 @@ impl<'a> Flattener<'a> {
                 ok = false
             }
             Expr::Time | Expr::Der(_) => ok = false,
+            e if e.is_event_operator() => ok = false,
             _ => {}
         });
         ok

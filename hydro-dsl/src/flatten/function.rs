@@ -51,8 +51,8 @@ struct Body<'a> {
 
 /// The state of a symbolic execution.
 #[derive(Clone)]
-struct Exec {
-    env: Locals,
+pub(super) struct Exec {
+    pub(super) env: Locals,
     /// True once a `return` has been reached.
     ret: Expr,
     /// True once a `break` of each enclosing loop has been reached.
@@ -60,6 +60,25 @@ struct Exec {
     depth: usize,
     /// The function, for messages and the names of auxiliary variables.
     fname: String,
+    /// The instance whose algorithm section this is (`None` in a
+    /// function): the names of the model resolve in it, and when-statements
+    /// and `terminate` are allowed.
+    node: Option<super::NodeId>,
+}
+
+impl Exec {
+    /// The execution of an algorithm section of instance `node`, on the
+    /// initial values `env` of the variables it assigns.
+    pub(super) fn of_model(env: Locals, node: super::NodeId, name: String) -> Exec {
+        Exec {
+            env,
+            ret: Expr::Bool(false),
+            brk: Vec::new(),
+            depth: 0,
+            fname: name,
+            node: Some(node),
+        }
+    }
 }
 
 impl Exec {
@@ -378,6 +397,7 @@ impl<'a> Flattener<'a> {
             brk: Vec::new(),
             depth: fctx_depth,
             fname: fname.to_string(),
+            node: None,
         };
         for &(st, frame) in &body.algorithm {
             self.statement(st, frame, &Expr::Bool(true), &mut ex)?;
@@ -616,7 +636,7 @@ impl<'a> Flattener<'a> {
 
     // ------------------------------------------------------------ statements
 
-    fn statement(
+    pub(super) fn statement(
         &mut self,
         st: &'a ast::Statement,
         frame: FrameId,
@@ -643,7 +663,10 @@ impl<'a> Flattener<'a> {
         ex: &mut Exec,
         guard: Expr,
     ) -> Result<(), Diagnostic> {
-        let scope = Scope { node: None, frame };
+        let scope = Scope {
+            node: ex.node,
+            frame,
+        };
         match &st.kind {
             StatementKind::Assign { target, value } => {
                 let val = {
@@ -808,6 +831,23 @@ impl<'a> Flattener<'a> {
                 Some(b) => *b = v::or(b.clone(), guard),
                 None => return Err(Diagnostic::error("`break` outside a loop", st.span, "here")),
             },
+            StatementKind::Call { func, args }
+                if ex.node.is_some() && func.dotted() == "terminate" =>
+            {
+                let ctx = Ctx {
+                    scope,
+                    locals: Some(&ex.env),
+                    depth: ex.depth,
+                    end: None,
+                };
+                let origin = Origin {
+                    kind: OriginKind::When,
+                    component: String::new(),
+                    span: st.span,
+                };
+                let reached = ex.guard(path);
+                self.terminate(args, st.span, &ctx, &reached, origin)?;
+            }
             StatementKind::Call { func, args } => {
                 if func.dotted() == "assert" {
                     let ctx = Ctx {
@@ -839,6 +879,40 @@ impl<'a> Flattener<'a> {
                 };
                 self.call_function(found, args, st.span, &ctx)?;
             }
+            StatementKind::When { branches } if ex.node.is_some() => {
+                // like an if-statement whose conditions are where each
+                // branch acts (it fires, and no earlier one does)
+                let ctx_scope = scope;
+                let mut earlier = Expr::Bool(false);
+                let mut runs: Vec<(Expr, Exec)> = Vec::new();
+                for (cond, body) in branches {
+                    let fires = {
+                        let ctx = Ctx {
+                            scope: ctx_scope,
+                            locals: Some(&ex.env),
+                            depth: ex.depth,
+                            end: None,
+                        };
+                        let origin = Origin {
+                            kind: OriginKind::When,
+                            component: String::new(),
+                            span: cond.span,
+                        };
+                        self.when_condition(cond, &ctx, &origin)?
+                    };
+                    let act = v::and(fires.clone(), v::not(earlier.clone()));
+                    earlier = v::or(earlier, fires);
+                    let when_path = v::and(path.clone(), act.clone());
+                    let mut run = ex.clone();
+                    for s in body {
+                        self.statement(s, frame, &when_path, &mut run)?;
+                    }
+                    runs.push((act, run));
+                }
+                let other = ex.clone();
+                ex.merge(runs, other)
+                    .map_err(|m| Diagnostic::error(m, st.span, "in this when-statement"))?;
+            }
             StatementKind::When { .. } => {
                 return Err(Diagnostic::error(
                     "when-statements are not allowed in functions",
@@ -868,7 +942,10 @@ impl<'a> Flattener<'a> {
         ex: &mut Exec,
         span: Span,
     ) -> Result<(), Diagnostic> {
-        let scope = Scope { node: None, frame };
+        let scope = Scope {
+            node: ex.node,
+            frame,
+        };
         let mut running = v::and(ex.live(), no_event(cond.clone()));
         let mut iteration = 0usize;
         loop {
@@ -1009,7 +1086,10 @@ impl<'a> Flattener<'a> {
         };
         let values = {
             let ctx = Ctx {
-                scope: Scope { node: None, frame },
+                scope: Scope {
+                    node: ex.node,
+                    frame,
+                },
                 locals: Some(&ex.env),
                 depth: ex.depth,
                 end: None,
@@ -1062,7 +1142,10 @@ impl<'a> Flattener<'a> {
         };
         let new = {
             let ctx = Ctx {
-                scope: Scope { node: None, frame },
+                scope: Scope {
+                    node: ex.node,
+                    frame,
+                },
                 locals: Some(&ex.env),
                 depth: ex.depth,
                 end: None,

@@ -345,15 +345,37 @@ impl<'a> Flattener<'a> {
                             });
                         }
                     }
-                    Section::Algorithm { span, .. } => {
-                        self.err(
-                            Diagnostic::error(
-                                "algorithm sections in models are not supported yet",
-                                *span,
-                                "here",
-                            )
-                            .with_help("write equations, or move the algorithm into a function"),
-                        );
+                    Section::Algorithm {
+                        initial: true,
+                        span,
+                        ..
+                    } => {
+                        if !package {
+                            self.err(
+                                Diagnostic::error(
+                                    "initial algorithm sections are not supported yet",
+                                    *span,
+                                    "here",
+                                )
+                                .with_help("write initial equations"),
+                            );
+                        }
+                    }
+                    Section::Algorithm {
+                        statements, span, ..
+                    } => {
+                        if package {
+                            continue;
+                        }
+                        self.pending_algorithms
+                            .push(super::algorithm::PendingAlgorithm {
+                                statements,
+                                scope: Scope {
+                                    node: Some(node),
+                                    frame,
+                                },
+                                span: *span,
+                            });
                     }
                 }
             }
@@ -1112,6 +1134,9 @@ impl<'a> Flattener<'a> {
             Some(AV::Constant) => Variability::Constant,
             Some(AV::Parameter) => Variability::Parameter,
             Some(AV::Discrete) => Variability::Discrete,
+            // Integer, Boolean and enumeration variables are discrete-time
+            // (MLS §3.8.4)
+            None if matches!(ty, Ty::Integer | Ty::Boolean | Ty::Enum(_)) => Variability::Discrete,
             None => Variability::Continuous,
         };
         let base = match ty {

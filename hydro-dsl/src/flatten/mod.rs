@@ -28,6 +28,7 @@
 //! The result is checked for balance (as many equations as unknowns) before
 //! anything else.
 
+mod algorithm;
 mod annotation;
 mod array;
 mod balance;
@@ -41,6 +42,7 @@ mod instance;
 mod modifier;
 mod scope;
 mod value;
+mod when;
 
 use std::collections::{BTreeSet, HashMap};
 
@@ -196,6 +198,7 @@ pub(crate) struct Flattener<'a> {
     pub info: Vec<VarInfo<'a>>,
     pub connectors: HashMap<NodeId, ConnectorInfo>,
     pub pending: Vec<PendingEq<'a>>,
+    pub pending_algorithms: Vec<algorithm::PendingAlgorithm<'a>>,
     pub connects: Vec<connect::Connect>,
     pub equations: Vec<Equation>,
     pub initial_equations: Vec<Equation>,
@@ -221,6 +224,11 @@ pub(crate) struct Flattener<'a> {
     /// reached (branches of if-expressions, guards of statements in
     /// functions): a run-time check made there holds only where it is.
     pub reach: Vec<crate::flat::Expr>,
+    /// What the when-equations reinitialise and terminate with.
+    pub reinits: Vec<crate::flat::Reinit>,
+    pub terminates: Vec<crate::flat::Terminate>,
+    /// The number of when-condition variables made (`$when1`, …).
+    pub whens: usize,
 }
 
 impl<'a> Flattener<'a> {
@@ -236,6 +244,7 @@ impl<'a> Flattener<'a> {
             info: Vec::new(),
             connectors: HashMap::new(),
             pending: Vec::new(),
+            pending_algorithms: Vec::new(),
             connects: Vec::new(),
             equations: Vec::new(),
             initial_equations: Vec::new(),
@@ -251,6 +260,9 @@ impl<'a> Flattener<'a> {
             chain_rule: Vec::new(),
             binding_cache: HashMap::new(),
             reach: Vec::new(),
+            reinits: Vec::new(),
+            terminates: Vec::new(),
+            whens: 0,
         }
     }
 
@@ -272,6 +284,8 @@ impl<'a> Flattener<'a> {
             chain_rule: std::mem::take(&mut self.chain_rule),
             experiment: annotation::experiment_of(self.lib, id),
             warnings: Vec::new(),
+            reinits: std::mem::take(&mut self.reinits),
+            terminates: std::mem::take(&mut self.terminates),
         }
     }
 
@@ -301,6 +315,13 @@ impl<'a> Flattener<'a> {
         // binding equations come first, as the variables are declared
         binding_eqs.append(&mut self.equations);
         self.equations = binding_eqs;
+        // algorithm sections, with the start values known
+        let algorithms = std::mem::take(&mut self.pending_algorithms);
+        for a in &algorithms {
+            if let Err(d) = self.model_algorithm(a) {
+                self.err(d);
+            }
+        }
         self.missing_values();
         self.connections();
         self.bound_checks();

@@ -14,6 +14,7 @@ pub(super) fn time_threshold(m: &FlatModel, op: BinOp, a: &Expr, b: &Expr) -> Op
         e.visit(&mut |s| match s {
             Expr::Var(v) if m.is_unknown(*v) => ok = false,
             Expr::Der(_) | Expr::Time => ok = false,
+            e if e.is_event_operator() => ok = false,
             _ => {}
         });
         ok

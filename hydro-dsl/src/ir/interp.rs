@@ -34,6 +34,7 @@ pub fn eval_f1(b: Builtin, x: f64) -> f64 {
         Cosh => x.cosh(),
         Tanh => x.tanh(),
         NoEvent | Smooth | Min | Max | Atan2 => x,
+        Pre | Initial | Terminal | Sample => f64::NAN,
     }
 }
 
@@ -96,7 +97,8 @@ pub fn eval_expr(e: &Expr, var: &mut dyn FnMut(VarId) -> Option<f64>) -> Option<
 }
 
 impl Tape {
-    /// Evaluate the instructions `prog` into `regs` (length `ops.len()`).
+    /// Evaluate the instructions `prog` into `regs` (length `ops.len()`),
+    /// with parameters `p` and the discrete state `d` (with its flags).
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
@@ -105,6 +107,7 @@ impl Tape {
         x: &[f64],
         z: &[f64],
         p: &[f64],
+        d: &[f64],
         modes: &[bool],
         regs: &mut [f64],
     ) {
@@ -119,6 +122,10 @@ impl Tape {
                 Op::Alg(k) => z[k as usize],
                 Op::Param(k) => p[k as usize],
                 Op::Mode(k) => b(modes[k as usize]),
+                Op::Disc(k) => d[k as usize],
+                Op::Sample(s, iv, a) => {
+                    b(r(a) != 0.0 && super::tape::sample_instant(t, r(s), r(iv)))
+                }
                 Op::Neg(a) => -r(a),
                 Op::Add(a, c) => r(a) + r(c),
                 Op::Sub(a, c) => r(a) - r(c),

@@ -20,6 +20,8 @@ pub(super) fn differentiate(l: &mut Lower<'_>, n: usize, nx: usize) -> Vec<Vec<(
             | Op::Time
             | Op::Param(_)
             | Op::Mode(_)
+            | Op::Disc(_)
+            | Op::Sample(..)
             | Op::Cmp(..)
             | Op::And(..)
             | Op::Or(..)
@@ -166,6 +168,7 @@ fn f1_derivative(l: &mut Lower<'_>, f: Builtin, a: Reg, this: Reg) -> Option<Reg
         Abs => l.push(Op::F1(Sign, a)),
         Sign => return None,
         NoEvent | Smooth | Min | Max | Atan2 => one,
+        Pre | Initial | Terminal | Sample => return None,
     })
 }
 

@@ -25,6 +25,15 @@ pub(super) struct Lower<'a> {
     pub(super) param_index: HashMap<VarId, u32>,
     pub(super) relations: Vec<Relation>,
     pub(super) rel_index: HashMap<(u8, Reg, Reg), u32>,
+    /// The entry of each discrete variable in the discrete state, and their
+    /// number (the flags follow).
+    pub(super) disc_index: HashMap<VarId, u32>,
+    pub(super) n_disc: u32,
+    /// While lowering the discrete update: the registers of the new values
+    /// of the discrete variables assigned so far.
+    pub(super) disc_new: Option<HashMap<VarId, Reg>>,
+    /// The samples met, (start, interval) over parameters.
+    pub(super) samples: Vec<(Expr, Expr)>,
 }
 
 impl<'a> Lower<'a> {
@@ -123,6 +132,12 @@ impl<'a> Lower<'a> {
                 ))
             }
             Expr::Time => self.push(Op::Time),
+            Expr::Var(v) if self.disc_index.contains_key(v) => {
+                match self.disc_new.as_ref().and_then(|n| n.get(v)) {
+                    Some(&r) => r,
+                    None => self.push(Op::Disc(self.disc_index[v])),
+                }
+            }
             Expr::Var(v) => {
                 let var = &self.m.vars[*v];
                 match var.variability {
@@ -212,6 +227,27 @@ impl<'a> Lower<'a> {
     ) -> Result<Reg, Diagnostic> {
         use Builtin::*;
         match b {
+            Pre => match &args[0] {
+                Expr::Var(v) if self.disc_index.contains_key(v) => {
+                    Ok(self.push(Op::Disc(self.disc_index[v])))
+                }
+                // of a continuous variable: its value at the event
+                other => self.lower(other, no_event),
+            },
+            Initial => Ok(self.push(Op::Disc(self.n_disc + Tape::FLAG_INITIAL as u32))),
+            Terminal => Ok(self.push(Op::Disc(self.n_disc + Tape::FLAG_TERMINAL as u32))),
+            Sample => {
+                let (s, i) = (self.lower(&args[0], true)?, self.lower(&args[1], true)?);
+                let active = self.push(Op::Disc(self.n_disc + Tape::FLAG_INSTANT as u32));
+                let key = (
+                    renumber(self.m, &args[0], &self.param_index),
+                    renumber(self.m, &args[1], &self.param_index),
+                );
+                if !self.samples.contains(&key) {
+                    self.samples.push(key);
+                }
+                Ok(self.push(Op::Sample(s, i, active)))
+            }
             NoEvent => self.lower(&args[0], true),
             Smooth => self.lower(&args[1], no_event),
             Abs if !no_event => {
@@ -317,6 +353,15 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         param_index: HashMap::new(),
         relations: Vec::new(),
         rel_index: HashMap::new(),
+        disc_index: sorted
+            .discrete
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| (v, i as u32))
+            .collect(),
+        n_disc: sorted.discrete.len() as u32,
+        disc_new: None,
+        samples: Vec::new(),
     };
     let params = order_parameters(m, &mut l.param_index).map_err(|d| vec![d])?;
     let nx = sorted.states.len();
@@ -377,7 +422,11 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         if m.vars[v].hidden {
             continue;
         }
-        if let Some(&r) = l.reg.get(&Unknown::Var(v)) {
+        let r = match l.disc_index.get(&v) {
+            Some(&i) => Some(l.push(Op::Disc(i))),
+            None => l.reg.get(&Unknown::Var(v)).copied(),
+        };
+        if let Some(r) = r {
             outputs.push((m.vars[v].name.clone(), r));
             output_types.push(m.vars[v].ty);
         }
@@ -393,12 +442,45 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     let mut set_by_equation = vec![false; nx];
     let mut init_eqs: Vec<(usize, Reg)> = Vec::new();
     let mut init_diags = Vec::new();
+    // `pre(v) = <parameters>` (or `v = …`) for a discrete v: its start
+    let mut discrete_start: HashMap<VarId, Expr> = HashMap::new();
+    let discrete_of = |e: &Expr| match e {
+        Expr::Var(v) if l.disc_index.contains_key(v) => Some(*v),
+        Expr::Builtin(Builtin::Pre, args) => match args.as_slice() {
+            [Expr::Var(v)] if l.disc_index.contains_key(v) => Some(*v),
+            _ => None,
+        },
+        _ => None,
+    };
+    let mut init_eqs_rest = Vec::new();
     for (e_idx, eq) in m.initial_equations.iter().enumerate() {
         let param_only = |e: &Expr| {
             let mut ok = true;
             e.visit(&mut |s| match s {
                 Expr::Var(v) if m.is_unknown(*v) => ok = false,
                 Expr::Der(_) | Expr::Time => ok = false,
+                e if e.is_event_operator() => ok = false,
+                _ => {}
+            });
+            ok
+        };
+        match (discrete_of(&eq.lhs), discrete_of(&eq.rhs)) {
+            (Some(v), _) if param_only(&eq.rhs) => {
+                discrete_start.insert(v, renumber(m, &eq.rhs, &l.param_index));
+            }
+            (_, Some(v)) if param_only(&eq.lhs) => {
+                discrete_start.insert(v, renumber(m, &eq.lhs, &l.param_index));
+            }
+            _ => init_eqs_rest.push((e_idx, eq)),
+        }
+    }
+    for (e_idx, eq) in init_eqs_rest {
+        let param_only = |e: &Expr| {
+            let mut ok = true;
+            e.visit(&mut |s| match s {
+                Expr::Var(v) if m.is_unknown(*v) => ok = false,
+                Expr::Der(_) | Expr::Time => ok = false,
+                e if e.is_event_operator() => ok = false,
                 _ => {}
             });
             ok
@@ -456,6 +538,7 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     if !init_diags.is_empty() {
         return Err(init_diags);
     }
+    let discrete = lower_update(&mut l, m, sorted)?;
     // Jacobian by forward symbolic differentiation over the tape.
     let n_ops_before = l.ops.len();
     let grads = differentiate(&mut l, n_ops_before, nx);
@@ -494,6 +577,7 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         .collect();
     let ops = std::mem::take(&mut l.ops);
     let relations = std::mem::take(&mut l.relations);
+    let samples = std::mem::take(&mut l.samples);
     let roots = |regs: &mut dyn Iterator<Item = Reg>| program(&ops, regs);
     let prog_eval = roots(&mut f.iter().chain(g.iter()).copied());
     let prog_jac = roots(&mut jac.iter().map(|x| x.2));
@@ -501,6 +585,15 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     let prog_out = roots(&mut outputs.iter().map(|o| o.1));
     let prog_init = roots(&mut init_res.iter().copied());
     let prog_init_jac = roots(&mut init_jac.iter().map(|x| x.2));
+    let prog_update = roots(
+        &mut discrete.update.iter().copied().chain(
+            discrete
+                .reinits
+                .iter()
+                .flat_map(|r| [r.0, r.2])
+                .chain(discrete.terminates.iter().map(|t| t.0)),
+        ),
+    );
     // The checks, after the Jacobian: their instructions need no gradient.
     let mut l = Lower { ops, ..l };
     let checks = lower_checks(&mut l, m)?;
@@ -556,8 +649,96 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         init_jac,
         prog_init,
         prog_init_jac,
+        discrete_names: sorted
+            .discrete
+            .iter()
+            .map(|&v| m.vars[v].name.clone())
+            .collect(),
+        discrete_types: sorted.discrete.iter().map(|&v| m.vars[v].ty).collect(),
+        discrete_start: sorted
+            .discrete
+            .iter()
+            .map(|&v| match discrete_start.remove(&v) {
+                Some(e) => e,
+                None => start_expr(m, v, &l.param_index),
+            })
+            .collect(),
+        update: discrete.update,
+        reinits: discrete.reinits,
+        terminates: discrete.terminates,
+        prog_update,
+        samples,
         ops,
     })
+}
+
+/// The registers of the discrete update.
+struct Update {
+    update: Vec<Reg>,
+    reinits: Vec<(Reg, u32, Reg)>,
+    terminates: Vec<(Reg, String)>,
+}
+
+/// The discrete update over the tape: the new value of each discrete
+/// variable in the sorted order (reads of discrete variables assigned
+/// before are of their new values, `pre` of the held ones), the
+/// reinitializations and the terminations.
+fn lower_update(
+    l: &mut Lower<'_>,
+    m: &FlatModel,
+    sorted: &Sorted,
+) -> Result<Update, Vec<Diagnostic>> {
+    let mut diags = Vec::new();
+    l.disc_new = Some(HashMap::new());
+    for step in &sorted.discrete_steps {
+        match l.lower(&step.value, false) {
+            Ok(r) => {
+                if let Some(n) = l.disc_new.as_mut() {
+                    n.insert(step.var, r);
+                }
+            }
+            Err(d) => diags.push(d),
+        }
+    }
+    let mut reinits = Vec::new();
+    for r in &m.reinits {
+        let k = sorted.states.iter().position(|&s| s == r.state);
+        let lowered = l
+            .lower(&r.condition, false)
+            .and_then(|c| Ok((c, l.lower(&r.value, false)?)));
+        match (k, lowered) {
+            (Some(k), Ok((c, v))) => reinits.push((c, k as u32, v)),
+            (_, Err(d)) => diags.push(d),
+            (None, _) => {}
+        }
+    }
+    let mut terminates = Vec::new();
+    for t in &m.terminates {
+        match l.lower(&t.condition, false) {
+            Ok(c) => terminates.push((c, t.message.clone())),
+            Err(d) => diags.push(d),
+        }
+    }
+    let update = sorted
+        .discrete
+        .iter()
+        .map(|v| {
+            l.disc_new
+                .as_ref()
+                .and_then(|n| n.get(v).copied())
+                .unwrap_or_default()
+        })
+        .collect();
+    l.disc_new = None;
+    if diags.is_empty() {
+        Ok(Update {
+            update,
+            reinits,
+            terminates,
+        })
+    } else {
+        Err(diags)
+    }
 }
 
 /// The run-time checks of the model: its assertions and the `min`/`max`
@@ -571,6 +752,7 @@ fn lower_checks(l: &mut Lower<'_>, m: &FlatModel) -> Result<Vec<Check>, Vec<Diag
         a.condition.visit(&mut |s| match s {
             Expr::Var(v) if m.is_unknown(*v) => parameters_only = false,
             Expr::Der(_) | Expr::Time => parameters_only = false,
+            e if e.is_event_operator() => parameters_only = false,
             _ => {}
         });
         let cond = match l.lower(&a.condition, true) {

@@ -26,4 +26,4 @@ mod tape;
 
 pub use interp::{eval_expr, eval_f1, eval_f2, pow};
 pub use lower::lower;
-pub use tape::{Check, MessageOp, Op, Parameter, Reg, Relation, Tape};
+pub use tape::{next_sample, sample_instant, Check, MessageOp, Op, Parameter, Reg, Relation, Tape};

@@ -33,6 +33,45 @@ pub enum Op {
     Not(Reg),
     /// `if c != 0 then a else b`.
     Select(Reg, Reg, Reg),
+    /// Entry `i` of the discrete state: the value a discrete variable holds
+    /// (its `pre` value in the discrete update), or past the discrete
+    /// variables the flags of the update ([`Tape::FLAG_INITIAL`], …).
+    Disc(u32),
+    /// `sample(start, interval)` where `active` (the first pass of an
+    /// event) is nonzero: 1.0 at `t = start + k·interval`, else 0.0
+    /// ([`sample_instant`]).
+    Sample(Reg, Reg, Reg),
+}
+
+/// Whether `t` is an instant `start + k·interval` (k = 0, 1, …) of a
+/// sample: the solver steps onto `start + k·interval` computed from `k`
+/// ([`next_sample`]), so the test is exact, and no drift accumulates.
+#[inline]
+pub fn sample_instant(t: f64, start: f64, interval: f64) -> bool {
+    if t.is_nan() || t < start || interval.is_nan() || interval <= 0.0 {
+        return false;
+    }
+    let k = ((t - start) / interval).round();
+    start + k * interval == t
+}
+
+/// The first instant `start + k·interval` after `t`.
+#[inline]
+pub fn next_sample(t: f64, start: f64, interval: f64) -> f64 {
+    if interval.is_nan() || interval <= 0.0 || !start.is_finite() {
+        return f64::INFINITY;
+    }
+    if t < start {
+        return start;
+    }
+    let mut k = ((t - start) / interval).floor();
+    while start + k * interval <= t {
+        k += 1.0;
+    }
+    while k > 0.0 && start + (k - 1.0) * interval > t {
+        k -= 1.0;
+    }
+    start + k * interval
 }
 
 impl Op {
@@ -60,6 +99,8 @@ impl Op {
             Or(a, b2) => (16, *a as u64, *b2 as u64, 0),
             Not(a) => (17, *a as u64, 0, 0),
             Select(x, a, b2) => (18, *x as u64, *a as u64, *b2 as u64),
+            Disc(i) => (19, *i as u64, 0, 0),
+            Sample(s, i, a) => (20, *s as u64, *i as u64, *a as u64),
         }
     }
 
@@ -67,7 +108,7 @@ impl Op {
     pub fn args(&self) -> Vec<Reg> {
         use Op::*;
         match *self {
-            Const(_) | Time | State(_) | Alg(_) | Param(_) | Mode(_) => vec![],
+            Const(_) | Time | State(_) | Alg(_) | Param(_) | Mode(_) | Disc(_) => vec![],
             Neg(a) | F1(_, a) | Not(a) => vec![a],
             Add(a, b)
             | Sub(a, b)
@@ -78,7 +119,7 @@ impl Op {
             | Cmp(_, a, b)
             | And(a, b)
             | Or(a, b) => vec![a, b],
-            Select(c, a, b) => vec![c, a, b],
+            Select(c, a, b) | Sample(c, a, b) => vec![c, a, b],
         }
     }
 }
@@ -191,9 +232,38 @@ pub struct Tape {
     pub init_jac: Vec<(usize, usize, Reg)>,
     pub prog_init: Vec<u32>,
     pub prog_init_jac: Vec<u32>,
+    /// The discrete state: the discrete variables (see
+    /// [`crate::analysis::Sorted::discrete`]), their types and start values
+    /// (over parameters). `Op::Disc(i)` reads entry `i`; entries past them
+    /// are the flags of the update.
+    pub discrete_names: Vec<String>,
+    pub discrete_types: Vec<BaseType>,
+    pub discrete_start: Vec<Expr>,
+    /// The discrete update: the registers of the new values (one per
+    /// discrete variable), the reinitializations (condition, state, new
+    /// value), the terminations (condition, message), and its program.
+    pub update: Vec<Reg>,
+    pub reinits: Vec<(Reg, u32, Reg)>,
+    pub terminates: Vec<(Reg, String)>,
+    pub prog_update: Vec<u32>,
+    /// The samples' (start, interval), over parameters: their instants are
+    /// time events.
+    pub samples: Vec<(Expr, Expr)>,
 }
 
 impl Tape {
+    /// The flags of the discrete update, entries `n_discrete + FLAG_…` of
+    /// the discrete state: 1.0 in the update at initialization, in the
+    /// first pass of an event (where samples are true), and at the end.
+    pub const FLAG_INITIAL: usize = 0;
+    pub const FLAG_INSTANT: usize = 1;
+    pub const FLAG_TERMINAL: usize = 2;
+    pub const N_FLAGS: usize = 3;
+
+    pub fn n_discrete(&self) -> usize {
+        self.discrete_names.len()
+    }
+
     /// The instructions needed to compute the registers `roots`, in tape
     /// order (a program of one's own over the tape).
     pub fn program_for(&self, roots: &[Reg]) -> Vec<u32> {

@@ -7,11 +7,11 @@ use std::time::Instant;
 use super::bdf::Bdf;
 use super::checks::Checks;
 use super::consistent::consistent_z;
-use super::event_handler::EventHandler;
+use super::event_handler::{settle, EventHandler, Outcome};
 use super::radau::Radau5;
-use super::stepper::Stepper;
+use super::stepper::{min_step, Stepper};
 use super::{Method, SolverError, SolverOptions, Stats, Tolerance};
-use crate::model::{unknown_name, Model};
+use crate::model::{unknown_name, EventFlags, Model};
 
 /// Receives the solution at output times and the events.
 pub trait Observer {
@@ -59,6 +59,11 @@ pub struct RunSummary {
     pub y: Vec<f64>,
     /// the modes at `t`
     pub modes: Vec<bool>,
+    /// the discrete state at `t` ([`Model::discrete`])
+    pub discrete: Vec<f64>,
+    /// where a `terminate` of the model ended the run (successfully): the
+    /// time and its message
+    pub terminated: Option<(f64, String)>,
 }
 
 impl RunSummary {
@@ -69,6 +74,8 @@ impl RunSummary {
             t,
             y: vec![0.0; model.n_states() + model.n_algebraic()],
             modes: vec![false; model.n_zero_crossings()],
+            discrete: vec![0.0; model.n_discrete()],
+            terminated: None,
         }
     }
 }
@@ -117,37 +124,14 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let start_clock = Instant::now();
     let opts = &with_nominal_atol(model, opts);
     let nn = model.n_states() + model.n_algebraic();
-    if !(t0.is_finite() && t_end.is_finite() && t_end > t0) {
-        let e = SolverError::Invalid(format!("need finite t0 < t_end, got {t0} and {t_end}"));
-        return Err((e, RunSummary::empty(model, t0)));
-    }
-    if output_times.windows(2).any(|w| w[1] < w[0])
-        || output_times.iter().any(|&t| !(t >= t0 && t <= t_end))
-    {
-        let e = SolverError::Invalid("output times must be sorted and within [t0, t_end]".into());
+    if let Err(e) = check_times(t0, t_end, output_times) {
         return Err((e, RunSummary::empty(model, t0)));
     }
     let mut checks = Checks::new(model);
     let mut stats = Stats::default();
-    // the end of a run, failed or not: the counters of the driver and of
-    // the method, the time, solution and modes reached
+    // the end of a run, failed or not
     let finish = |stats: &Stats, stepper: &S, t: f64, y: &[f64], modes: &[bool]| {
-        let mut s = stepper.stats().clone();
-        s.f_evals += stats.f_evals;
-        s.f_evals_jacobian += stats.f_evals_jacobian;
-        s.jac_evals += stats.jac_evals;
-        s.lu_factorizations += stats.lu_factorizations;
-        s.newton_iterations += stats.newton_iterations;
-        s.events = stats.events;
-        s.time_events = stats.time_events;
-        s.mode_flips = stats.mode_flips;
-        s.wall_time = start_clock.elapsed();
-        RunSummary {
-            stats: s,
-            t,
-            y: y.to_vec(),
-            modes: modes.to_vec(),
-        }
+        summary(model, stats, stepper, start_clock, t, y, modes)
     };
     let (y, modes) = match start(model, opts, &mut checks, &mut stats, t0, observer) {
         Ok(v) => v,
@@ -187,51 +171,60 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
         }};
     }
     let mut iterations = 0usize;
+    let mut terminated = None;
     loop {
         iterations += 1;
         // (every iteration takes a step, but bound the loop regardless)
         if stepper.stats().steps >= opts.max_steps || iterations > 2 * opts.max_steps + 1000 {
-            let worst = stepper.worst();
-            let e = SolverError::MaxSteps {
-                t: stepper.t(),
-                h: stepper.h(),
-                max_steps: opts.max_steps,
-                variable: unknown_name(model, worst.min(nn.saturating_sub(1))).to_string(),
-            };
+            let e = max_steps_error(model, &mut stepper, opts);
             fail_here!(e);
         }
         let t_te = events.next_time_event(model, stepper.t());
-        if let Err(e) = stepper.step(t_te.min(t_end)) {
-            fail_here!(e);
-        }
-        let (t_old, t_new) = (stepper.t_old(), stepper.t());
-        let te = events.locate(model, &stepper);
-        let state_event = te.is_finite();
-        // the checks over the step (after an event, at the event): a
-        // failure stops the run at its first instant
-        let failure = if state_event {
-            None
+        let (tev, handled) = if events.is_here(stepper.t(), t_te, t_end) {
+            #[rustfmt::skip]
+            let handled = events.handle_here(
+                model, &mut stepper, opts, &mut stats, &mut checks, observer, t_te, t_end,
+            );
+            (t_te, handled)
         } else {
-            let md = stepper.modes().to_vec();
-            checks.step(model, &stepper, t_old, t_new, &md, observer)
-        };
-        let t_out_limit = match &failure {
-            Some(f) => f.t,
-            None if state_event => te,
-            None => t_new,
-        };
-        // outputs in (t_old, t_out_limit]
-        while next_out < output_times.len() && output_times[next_out] <= t_out_limit {
-            let tq = output_times[next_out];
-            stepper.interpolate(tq, &mut ybuf);
-            observer.output(tq, &ybuf, stepper.modes());
-            next_out += 1;
-        }
-        if let Some(f) = failure {
-            fail_at!(f.error, f.t);
-        }
-        let time_event = !state_event && t_new == t_te && t_te <= t_end;
-        if state_event || time_event {
+            let t_stop = step_target(model, stepper.t(), t_te, output_times.get(next_out));
+            if let Err(e) = stepper.step(t_stop.min(t_end)) {
+                fail_here!(e);
+            }
+            let (t_old, t_new) = (stepper.t_old(), stepper.t());
+            let te = events.locate(model, &stepper);
+            let state_event = te.is_finite();
+            // the checks over the step (after an event, at the event): a
+            // failure stops the run at its first instant
+            let failure = if state_event {
+                None
+            } else {
+                let md = stepper.modes().to_vec();
+                checks.step(model, &stepper, t_old, t_new, &md, observer)
+            };
+            let t_out_limit = match &failure {
+                Some(f) => f.t,
+                None if state_event => te,
+                None => t_new,
+            };
+            // outputs in (t_old, t_out_limit]
+            while next_out < output_times.len() && output_times[next_out] <= t_out_limit {
+                let tq = output_times[next_out];
+                stepper.interpolate(tq, &mut ybuf);
+                observer.output(tq, &ybuf, stepper.modes());
+                next_out += 1;
+            }
+            if let Some(f) = failure {
+                fail_at!(f.error, f.t);
+            }
+            let time_event = !state_event && t_new == t_te && t_te <= t_end;
+            if !(state_event || time_event) {
+                if t_new >= t_end {
+                    break;
+                }
+                stepper.prepare_next();
+                continue;
+            }
             let tev = if state_event { te } else { t_new };
             let at_time_event = time_event || te == t_te;
             #[rustfmt::skip]
@@ -239,21 +232,38 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
                 model, &mut stepper, opts, &mut stats, &mut checks, observer,
                 tev, state_event, at_time_event, t_end,
             );
-            match handled {
-                Err(f) => return Err((f.error, finish(&stats, &stepper, f.t, &f.y, &f.modes))),
-                Ok(true) if tev >= t_end => break,
-                Ok(true) => continue,
-                // a sign change that vanished at the located instant: go on
-                // from the end of the step
-                Ok(false) => {}
+            (tev, handled)
+        };
+        match handled {
+            Err(f) => return Err((f.error, finish(&stats, &stepper, f.t, &f.y, &f.modes))),
+            Ok(Outcome::Terminated(i)) => {
+                // the results up to the instant, and the state after it
+                observer.output(tev, stepper.y(), stepper.modes());
+                terminated = Some((tev, model.terminate_message(i).to_string()));
+                break;
             }
+            Ok(Outcome::Restarted) if tev >= t_end => break,
+            Ok(Outcome::Restarted) => continue,
+            // a sign change that vanished at the located instant (or a
+            // sample that changed nothing): go on from the end of the step
+            Ok(Outcome::Unchanged) => {}
         }
         if stepper.t() >= t_end {
             break;
         }
         stepper.prepare_next();
     }
-    // outputs exactly at t_end not yet reported
+    if let Some(terminated) = terminated {
+        let (t, y, modes) = (stepper.t(), stepper.y().to_vec(), stepper.modes().to_vec());
+        let mut s = finish(&stats, &stepper, t, &y, &modes);
+        s.terminated = Some(terminated);
+        return Ok(s);
+    }
+    // the discrete update at the end (`terminal()`), then the outputs
+    // exactly at t_end not yet reported
+    if let Err(e) = events.terminal(model, &stepper, opts, &mut stats) {
+        fail_here!(e);
+    }
     while next_out < output_times.len() {
         let tq = output_times[next_out];
         stepper.interpolate(tq.min(stepper.t()), &mut ybuf);
@@ -262,6 +272,86 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     }
     let (t, y, modes) = (stepper.t(), stepper.y().to_vec(), stepper.modes().to_vec());
     Ok(finish(&stats, &stepper, t, &y, &modes))
+}
+
+/// The run took `opts.max_steps` steps.
+fn max_steps_error<M: Model, S: Stepper>(
+    model: &M,
+    stepper: &mut S,
+    opts: &SolverOptions,
+) -> SolverError {
+    let nn = model.n_states() + model.n_algebraic();
+    SolverError::MaxSteps {
+        t: stepper.t(),
+        h: stepper.h(),
+        max_steps: opts.max_steps,
+        variable: unknown_name(model, stepper.worst().min(nn.saturating_sub(1))).to_string(),
+    }
+}
+
+/// The times of a run are usable: finite, `t0 < t_end`, output times sorted
+/// within them.
+fn check_times(t0: f64, t_end: f64, output_times: &[f64]) -> Result<(), SolverError> {
+    if !(t0.is_finite() && t_end.is_finite() && t_end > t0) {
+        return Err(SolverError::Invalid(format!(
+            "need finite t0 < t_end, got {t0} and {t_end}"
+        )));
+    }
+    if output_times.windows(2).any(|w| w[1] < w[0])
+        || output_times.iter().any(|&t| !(t >= t0 && t <= t_end))
+    {
+        return Err(SolverError::Invalid(
+            "output times must be sorted and within [t0, t_end]".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// The summary of a run at `t`: the counters of the driver (`stats`) and
+/// of the method, the solution, modes and discrete state reached.
+fn summary<M: Model, S: Stepper>(
+    model: &M,
+    stats: &Stats,
+    stepper: &S,
+    start_clock: Instant,
+    t: f64,
+    y: &[f64],
+    modes: &[bool],
+) -> RunSummary {
+    let mut s = stepper.stats().clone();
+    s.f_evals += stats.f_evals;
+    s.f_evals_jacobian += stats.f_evals_jacobian;
+    s.jac_evals += stats.jac_evals;
+    s.lu_factorizations += stats.lu_factorizations;
+    s.newton_iterations += stats.newton_iterations;
+    s.events = stats.events;
+    s.time_events = stats.time_events;
+    s.mode_flips = stats.mode_flips;
+    s.discrete_events = stats.discrete_events;
+    s.wall_time = start_clock.elapsed();
+    let mut discrete = vec![0.0; model.n_discrete()];
+    model.discrete(&mut discrete);
+    RunSummary {
+        stats: s,
+        t,
+        y: y.to_vec(),
+        modes: modes.to_vec(),
+        discrete,
+        terminated: None,
+    }
+}
+
+/// Where the next step must stop: at the next time event; for a model
+/// without states, which has no error to bound its steps, also at the next
+/// output time (so that its relations are looked at at least there, as
+/// OpenModelica does), unless a time event is as close.
+fn step_target<M: Model>(model: &M, t: f64, t_te: f64, next_output: Option<&f64>) -> f64 {
+    match next_output {
+        Some(&t_out) if model.n_states() == 0 && t_out > t && t_te - t_out > min_step(t, 0.0) => {
+            t_te.min(t_out)
+        }
+        _ => t_te,
+    }
 }
 
 /// A start that failed: on the parameters (nothing computed), or later
@@ -319,6 +409,40 @@ fn start<M: Model, O: Observer>(
         model.initial_modes(t0, x, z, &mut modes);
         if before == modes {
             break;
+        }
+    }
+    if model.n_discrete() > 0 {
+        // the discrete update at initialization (`initial()`), then the
+        // event at t0 (samples starting there)
+        let mut d = vec![0.0; model.n_discrete()];
+        model.discrete_start(&mut d);
+        model.set_discrete(&d);
+        let (mut zc, mut flipped) = (vec![0.0; modes.len()], Vec::new());
+        for (flags, init) in [
+            (
+                EventFlags {
+                    initial: true,
+                    ..EventFlags::default()
+                },
+                true,
+            ),
+            (
+                EventFlags {
+                    instant: true,
+                    ..EventFlags::default()
+                },
+                false,
+            ),
+        ] {
+            #[rustfmt::skip]
+            let settled = settle(
+                model, t0, 0.0, &mut y, &mut modes, opts, stats, flags, init, &mut zc, &mut flipped,
+            );
+            match settled {
+                Ok(s) if s.discrete_changed || s.reinit => stats.discrete_events += 1,
+                Ok(_) => {}
+                Err(e) => return Err(Start::Failed(e, y, modes)),
+            }
         }
     }
     if let Some(k) = y.iter().position(|v| !v.is_finite()) {

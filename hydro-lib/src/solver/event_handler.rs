@@ -7,9 +7,10 @@ use super::checks::Checks;
 use super::consistent::consistent_z;
 use super::driver::Observer;
 use super::events::illinois;
-use super::stepper::Stepper;
+use super::stepper::{min_step, Stepper};
 use super::{SolverError, SolverOptions, Stats};
-use crate::model::Model;
+use crate::model::{EventFlags, Model};
+use std::collections::VecDeque;
 
 /// A failure at an event: the error, and the solution and modes at its
 /// instant (kept with the results).
@@ -38,6 +39,8 @@ pub(super) struct EventHandler {
     events_here: usize,
     /// the relations that changed mode at the last event
     flipped: Vec<usize>,
+    /// the times of the latest events (chattering)
+    recent: VecDeque<f64>,
 }
 
 impl EventHandler {
@@ -48,7 +51,8 @@ impl EventHandler {
             (0..nzc).filter(|&i| !model.is_time_relation(i)).collect();
         Self {
             n: model.n_states(),
-            has_time_relations: state_relations.len() < nzc,
+            // (samples are time events of the discrete update)
+            has_time_relations: state_relations.len() < nzc || model.n_discrete() > 0,
             state_relations,
             zc: vec![0.0; nzc],
             zc_old: vec![0.0; nzc],
@@ -58,6 +62,7 @@ impl EventHandler {
             last_event_t: f64::NAN,
             events_here: 0,
             flipped: Vec::new(),
+            recent: VecDeque::with_capacity(CHATTER_EVENTS),
         }
     }
 
@@ -117,10 +122,11 @@ impl EventHandler {
     }
 
     /// The event at `tev` (a state event when `state_event`, and a time
-    /// event when `time_event`): new modes, the algebraic unknowns settled
-    /// with them, the checks, and the method restarted at `tev`. `Ok(true)`
-    /// when modes changed (and the method restarted), `Ok(false)` when none
-    /// did (a sign change that vanished at the located instant).
+    /// event when `time_event`): new modes, the discrete update and the
+    /// algebraic unknowns settled with them ([`settle`]), the checks, and
+    /// the method restarted at `tev`. [`Outcome::Unchanged`] when nothing
+    /// changed (a sign change that vanished at the located instant, or a
+    /// sample that left every discrete variable as it was).
     // (the failure carries the solution at the event by design)
     #[allow(clippy::too_many_arguments, clippy::result_large_err)]
     pub(super) fn handle<M: Model, S: Stepper, O: Observer>(
@@ -135,25 +141,26 @@ impl EventHandler {
         state_event: bool,
         time_event: bool,
         t_end: f64,
-    ) -> Result<bool, EventFailure> {
+    ) -> Result<Outcome, EventFailure> {
         if tev == self.last_event_t {
             self.events_here += 1;
         } else {
             self.events_here = 0;
             self.last_event_t = tev;
         }
-        if self.events_here > opts.max_event_iterations {
-            let mut y = vec![0.0; self.ybuf.len()];
-            stepper.interpolate(tev, &mut y);
-            return Err(EventFailure {
-                error: self.iteration_error(model, tev, stepper.h_used()),
-                t: tev,
-                y,
-                modes: stepper.modes().to_vec(),
-            });
-        }
+        let h = stepper.h_used();
         let mut y = vec![0.0; self.ybuf.len()];
         stepper.interpolate(tev, &mut y);
+        let fail = |error: SolverError, y: &[f64], modes: &[bool]| EventFailure {
+            error,
+            t: tev,
+            y: y.to_vec(),
+            modes: modes.to_vec(),
+        };
+        if self.events_here > opts.max_event_iterations {
+            let e = self.iteration_error(model, tev, h);
+            return Err(fail(e, &y, stepper.modes()));
+        }
         let mut modes = stepper.modes().to_vec();
         self.flipped.clear();
         let mut any = false;
@@ -174,42 +181,42 @@ impl EventHandler {
             flip_inconsistent(model, tev, &y, &mut modes, &mut self.zc, &mut self.flipped);
             any = any || !self.flipped.is_empty();
         }
-        if !any {
-            return Ok(false);
+        let discrete = model.n_discrete() > 0;
+        if !any && !discrete {
+            return Ok(Outcome::Unchanged);
         }
-        let h = stepper.h_used();
-        let fail = |error: SolverError, y: &[f64], modes: &[bool]| EventFailure {
-            error,
-            t: tev,
-            y: y.to_vec(),
-            modes: modes.to_vec(),
+        let flags = EventFlags {
+            instant: true,
+            ..EventFlags::default()
         };
-        // settle: re-solve z with the new modes, flip what else changed
-        for it in 0..=opts.max_event_iterations {
-            if let Err(e) = consistent_z(
-                model,
-                tev,
-                h,
-                &mut y,
-                &modes,
-                opts,
-                opts.analytic_jacobian,
-                false,
-                stats,
-            ) {
-                return Err(fail(e, &y, &modes));
-            }
-            let before = self.flipped.len();
-            flip_inconsistent(model, tev, &y, &mut modes, &mut self.zc, &mut self.flipped);
-            if self.flipped.len() == before {
-                break;
-            }
-            if it == opts.max_event_iterations {
-                return Err(fail(self.iteration_error(model, tev, h), &y, &modes));
-            }
+        let settled = settle(
+            model,
+            tev,
+            h,
+            &mut y,
+            &mut modes,
+            opts,
+            stats,
+            flags,
+            false,
+            &mut self.zc,
+            &mut self.flipped,
+        );
+        let settled = match settled {
+            Ok(s) => s,
+            Err(e) => return Err(fail(e, &y, &modes)),
+        };
+        if !any && !settled.changed() {
+            return Ok(Outcome::Unchanged);
+        }
+        if let Err(e) = self.chatter(model, tev, h, &settled) {
+            return Err(fail(e, &y, &modes));
         }
         stats.events += 1;
         stats.mode_flips += self.flipped.len();
+        if settled.discrete_changed || settled.reinit {
+            stats.discrete_events += 1;
+        }
         observer.event(tev, &self.flipped, time_event);
         if let Err(e) = checks.run(model, tev, h, &y, &modes, false, observer) {
             return Err(fail(e, &y, &modes));
@@ -222,7 +229,109 @@ impl EventHandler {
         if let Err(e) = stepper.restart(tev, &y, h_new) {
             return Err(fail(e, &y, &modes));
         }
-        Ok(true)
+        Ok(match settled.terminate {
+            Some(i) => Outcome::Terminated(i),
+            None => Outcome::Restarted,
+        })
+    }
+
+    /// Whether the time event `t_te` is closer to `t`, where the method
+    /// stands, than a step can be (two instants an ulp apart: a sample at
+    /// 3 * 0.1 and a threshold at 0.3).
+    pub(super) fn is_here(&self, t: f64, t_te: f64, t_end: f64) -> bool {
+        t_te <= t_end && t_te - t <= min_step(t, 0.0)
+    }
+
+    /// The time event `t_te` where the method stands ([`Self::is_here`]):
+    /// handled there, and the method restarted at `t_te` even where nothing
+    /// changed, to look past it.
+    #[allow(clippy::too_many_arguments, clippy::result_large_err)]
+    pub(super) fn handle_here<M: Model, S: Stepper, O: Observer>(
+        &mut self,
+        model: &M,
+        stepper: &mut S,
+        opts: &SolverOptions,
+        stats: &mut Stats,
+        checks: &mut Checks,
+        observer: &mut O,
+        t_te: f64,
+        t_end: f64,
+    ) -> Result<Outcome, EventFailure> {
+        #[rustfmt::skip]
+        let outcome = self.handle(
+            model, stepper, opts, stats, checks, observer, t_te, false, true, t_end,
+        )?;
+        if outcome != Outcome::Unchanged {
+            return Ok(outcome);
+        }
+        let (y, h) = (stepper.y().to_vec(), stepper.h().max(min_step(t_te, 0.0)));
+        stepper.restart(t_te, &y, h).map_err(|error| EventFailure {
+            error,
+            t: t_te,
+            y: y.clone(),
+            modes: stepper.modes().to_vec(),
+        })?;
+        Ok(Outcome::Restarted)
+    }
+
+    /// The discrete update at the end of the run (`terminal()` true), on
+    /// copies: its values are the final discrete state.
+    pub(super) fn terminal<M: Model, S: Stepper>(
+        &mut self,
+        model: &M,
+        stepper: &S,
+        opts: &SolverOptions,
+        stats: &mut Stats,
+    ) -> Result<(), SolverError> {
+        if model.n_discrete() == 0 {
+            return Ok(());
+        }
+        let (mut y, mut modes) = (stepper.y().to_vec(), stepper.modes().to_vec());
+        let flags = EventFlags {
+            terminal: true,
+            ..EventFlags::default()
+        };
+        let mut flipped = Vec::new();
+        #[rustfmt::skip]
+        settle(
+            model, stepper.t(), stepper.h_used(), &mut y, &mut modes, opts, stats, flags, false,
+            &mut self.zc, &mut flipped,
+        )?;
+        Ok(())
+    }
+
+    /// Chattering: [`CHATTER_EVENTS`] events within a window that is
+    /// negligible against the time reached.
+    fn chatter<M: Model>(
+        &mut self,
+        model: &M,
+        t: f64,
+        h: f64,
+        settled: &Settled,
+    ) -> Result<(), SolverError> {
+        if self.recent.len() == CHATTER_EVENTS {
+            self.recent.pop_front();
+        }
+        self.recent.push_back(t);
+        let Some(&first) = self.recent.front() else {
+            return Ok(());
+        };
+        let window = t - first;
+        if self.recent.len() == CHATTER_EVENTS && window <= CHATTER_WINDOW * t.abs().max(1.0) {
+            let variable = match (&settled.last_discrete, self.flipped.last()) {
+                (_, Some(&i)) => model.relation_name(i).to_string(),
+                (Some(k), None) => model.discrete_name(*k).to_string(),
+                (None, None) => String::new(),
+            };
+            return Err(SolverError::Chattering {
+                t,
+                h,
+                events: CHATTER_EVENTS,
+                window,
+                variable,
+            });
+        }
+        Ok(())
     }
 
     /// The error of a model that keeps switching at `t`, naming the
@@ -238,6 +347,141 @@ impl EventHandler {
                 .unwrap_or_default(),
         }
     }
+}
+
+/// How many events in how short a window (relative to the time reached)
+/// make chattering: 100 events within 1e-9·max(|t|, 1) s. An event
+/// iteration that switches back and forth at one instant is bounded
+/// separately ([`SolverOptions::max_event_iterations`]).
+pub(super) const CHATTER_EVENTS: usize = 100;
+pub(super) const CHATTER_WINDOW: f64 = 1e-9;
+
+/// What an event did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Outcome {
+    /// nothing changed: go on from the end of the step
+    Unchanged,
+    /// modes, discrete variables or states changed: the method restarted
+    Restarted,
+    /// `terminate` number `i` acted (the method restarted at the instant)
+    Terminated(usize),
+}
+
+/// What settling at an instant changed.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Settled {
+    pub(super) discrete_changed: bool,
+    pub(super) reinit: bool,
+    pub(super) terminate: Option<usize>,
+    /// the discrete variable that changed last
+    pub(super) last_discrete: Option<usize>,
+    pub(super) flips: usize,
+}
+
+impl Settled {
+    fn changed(&self) -> bool {
+        self.discrete_changed || self.reinit || self.flips > 0 || self.terminate.is_some()
+    }
+}
+
+/// Settle the instant `t` (MLS §8.6): the algebraic unknowns consistent
+/// with the modes and the discrete state, the modes that then disagree
+/// with their relations flipped (at initialization: computed from them),
+/// and the discrete update applied (its new values held, `reinit`s set),
+/// again until nothing changes, at most
+/// [`SolverOptions::max_event_iterations`] times. `flags.instant` holds
+/// for the first pass only.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn settle<M: Model>(
+    model: &M,
+    t: f64,
+    h: f64,
+    y: &mut [f64],
+    modes: &mut [bool],
+    opts: &SolverOptions,
+    stats: &mut Stats,
+    mut flags: EventFlags,
+    init: bool,
+    zc: &mut [f64],
+    flipped: &mut Vec<usize>,
+) -> Result<Settled, SolverError> {
+    let n = model.n_states();
+    let nd = model.n_discrete();
+    let mut out = Settled::default();
+    let mut d_old = vec![0.0; nd];
+    let mut d_new = vec![0.0; nd];
+    let mut x_new = vec![0.0; n];
+    let mut init_modes = vec![false; modes.len()];
+    let mut last = String::new();
+    for _ in 0..=opts.max_event_iterations {
+        consistent_z(
+            model,
+            t,
+            h,
+            y,
+            modes,
+            opts,
+            opts.analytic_jacobian,
+            init,
+            stats,
+        )?;
+        let mut changed = false;
+        if init {
+            let (x, z) = y.split_at(n);
+            model.initial_modes(t, x, z, &mut init_modes);
+            if init_modes != modes {
+                modes.copy_from_slice(&init_modes);
+                changed = true;
+                last = "the initial modes".to_string();
+            }
+        } else {
+            let before = flipped.len();
+            flip_inconsistent(model, t, y, modes, zc, flipped);
+            if flipped.len() > before {
+                out.flips += flipped.len() - before;
+                changed = true;
+                if let Some(&i) = flipped.last() {
+                    last = model.relation_name(i).to_string();
+                }
+            }
+        }
+        if nd > 0 {
+            model.discrete(&mut d_old);
+            d_new.copy_from_slice(&d_old);
+            x_new.copy_from_slice(&y[..n]);
+            let effects = {
+                let (x, z) = y.split_at(n);
+                model.discrete_update(t, x, z, modes, flags, &mut d_new, &mut x_new)
+            };
+            flags.instant = false;
+            if effects.terminate.is_some() && out.terminate.is_none() {
+                out.terminate = effects.terminate;
+            }
+            if let Some(k) = (0..nd)
+                .rev()
+                .find(|&k| d_new[k].to_bits() != d_old[k].to_bits())
+            {
+                model.set_discrete(&d_new);
+                out.discrete_changed = true;
+                out.last_discrete = Some(k);
+                changed = true;
+                last = model.discrete_name(k).to_string();
+            }
+            if effects.reinit && x_new[..] != y[..n] {
+                y[..n].copy_from_slice(&x_new);
+                out.reinit = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            return Ok(out);
+        }
+    }
+    Err(SolverError::EventIteration {
+        t,
+        h,
+        variable: last,
+    })
 }
 
 /// Flip the modes of every state relation whose zero-crossing function has

@@ -168,6 +168,9 @@ pub struct Stats {
     /// relations whose mode was flipped (≥ events; simultaneous events
     /// count once per relation)
     pub mode_flips: usize,
+    /// event instants at which the discrete update changed a discrete
+    /// variable or reinitialised a state (the initialization included)
+    pub discrete_events: usize,
     /// orders used: `order_steps[k-1]` = accepted steps at order k
     pub order_steps: [usize; 5],
     /// wall time of the run
@@ -253,13 +256,30 @@ pub enum SolverError {
         variable: String,
     },
     /// Events kept firing at one instant.
-    #[error("event iteration did not settle at t = {t:e} (relation `{variable}`)")]
+    #[error("event iteration did not settle at t = {t:e} (`{variable}` kept changing)")]
     EventIteration {
         /// time
         t: f64,
         /// step size
         h: f64,
-        /// the relation still changing
+        /// the relation or discrete variable still changing
+        variable: String,
+    },
+    /// Events came at an ever faster rate (chattering, or a Zeno model):
+    /// `events` of them within `window` seconds.
+    #[error(
+        "chattering at t = {t:e}: {events} events within {window:e} s (`{variable}` switched last)"
+    )]
+    Chattering {
+        /// time
+        t: f64,
+        /// step size
+        h: f64,
+        /// the events counted
+        events: usize,
+        /// the time they took
+        window: f64,
+        /// the relation or discrete variable that switched last
         variable: String,
     },
     /// An assertion of the model (or the range of a parameter) failed.
@@ -293,6 +313,7 @@ impl SolverError {
             | SolverError::MaxSteps { t, h, variable, .. }
             | SolverError::InconsistentInitialization { t, h, variable, .. }
             | SolverError::EventIteration { t, h, variable, .. }
+            | SolverError::Chattering { t, h, variable, .. }
             | SolverError::Assertion { t, h, variable, .. } => Some((*t, *h, variable)),
             SolverError::Invalid(_) => None,
         }

@@ -575,6 +575,9 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
     if a.stats {
         say!("{}", hydro::cli::stats_text(&traj.stats, wall));
     }
+    if let Some((t, message)) = &traj.terminated {
+        say!("terminated at t = {t}: {message}");
+    }
     if let Some(e) = failure {
         let written = match out_file(&a.out) {
             Some(p) => format!("written to {}", p.display()),
