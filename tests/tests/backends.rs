@@ -194,6 +194,8 @@ mod rigs {
     hydro::hydro_model!(PipeWave = Hydro.Examples.PipeWave from "../models/Hydro/Examples/PipeWave.hyd");
     hydro::hydro_model!(PositionControl = Hydro.Examples.PositionControl from "../models/Hydro/Examples/PositionControl.hyd");
     hydro::hydro_model!(LiftingSystemPipe from "../models/lifting_system.hyd");
+    hydro::hydro_model!(DiscreteBlocks = Hydro.Examples.DiscreteBlocks from "../models/Hydro/Examples/DiscreteBlocks.hyd");
+    hydro::hydro_model!(ClosedLoopSync = Hydro.Examples.ClosedLoopSync from "../models/Hydro/Examples/ClosedLoopSync.hyd");
 }
 
 #[test]
@@ -234,6 +236,16 @@ fn native_and_interpreted_agree_on_every_example_model() {
         2.0,
     );
     agree("Hydro.Examples.PipeWave", &rigs::PipeWave::default(), 0.05);
+    agree(
+        "Hydro.Examples.DiscreteBlocks",
+        &rigs::DiscreteBlocks::default(),
+        4.0,
+    );
+    agree(
+        "Hydro.Examples.ClosedLoopSync",
+        &rigs::ClosedLoopSync::default(),
+        0.5,
+    );
     agree(
         "LiftingSystemPipe",
         &rigs::LiftingSystemPipe::default(),

@@ -597,3 +597,60 @@ fn a_position_loop_follows_its_ramp_with_the_error_of_its_gain() {
     let last = *x.last().expect("rows");
     assert!((last - 0.2).abs() < 2e-4, "x = {last}");
 }
+
+#[test]
+fn discrete_and_logical_blocks_on_known_signals() {
+    let t = run("Hydro.Examples.DiscreteBlocks", 4.0, 1e-3, 1e-8);
+    let tau = std::f64::consts::TAU;
+    let (hold, y, x) = (col(&t, "hold.y"), col(&t, "pi.y"), col(&t, "pi.x"));
+    let (hyst, above, below) = (
+        col(&t, "hysteresis.y"),
+        col(&t, "above.y"),
+        col(&t, "below.y"),
+    );
+    let a = 0.8f64.asin() / tau;
+    for (i, &ti) in t.t.iter().enumerate() {
+        // the sample held: rows at a sample instant show the value before it
+        let r = ti / 0.1;
+        let k = if (r - r.round()).abs() < 1e-9 {
+            (r.round() - 1.0).max(0.0)
+        } else {
+            r.floor()
+        };
+        assert!(
+            close(hold[i], (tau * 0.1 * k).sin(), 1e-12, 1e-12),
+            "hold at {ti}: {} against sample {k}",
+            hold[i]
+        );
+        // the PI: x grows by 0.1 per sample up to 1, where the output
+        // reaches its limit 2, and stays; at t = 2 the error is -1 and the
+        // output leaves the limit at once
+        if ti > 1.0 + 1e-9 && ti <= 2.0 {
+            assert!(close(x[i], 1.0, 1e-12, 1e-12), "x at {ti}: {}", x[i]);
+            assert!(close(y[i], 2.0, 1e-12, 1e-12), "y at {ti}: {}", y[i]);
+        }
+        if ti > 2.0 + 1e-9 && ti < 2.1 - 1e-9 {
+            assert!(close(y[i], -0.1, 1e-12, 1e-12), "y at {ti}: {}", y[i]);
+        }
+        assert!(
+            y[i].abs() <= 2.0 + 1e-12 && x[i].abs() <= 1.0 + 1e-9,
+            "windup at {ti}"
+        );
+        // away from the switching instants (a row there shows the value
+        // before the event)
+        let frac = ti.fract();
+        let near = |s: f64| (frac - s).abs() < 2e-3;
+        if !(near(1.0 / 12.0) || near(7.0 / 12.0)) {
+            let on = frac > 1.0 / 12.0 && frac < 7.0 / 12.0;
+            assert_eq!(hyst[i] != 0.0, on, "hysteresis at {ti}");
+        }
+        if !(near(a) || near(0.5 - a) || near(0.5 + a) || near(1.0 - a)) {
+            assert_eq!(above[i] != 0.0, frac > a && frac < 0.5 - a, "above at {ti}");
+            assert_eq!(
+                below[i] != 0.0,
+                frac > 0.5 + a && frac < 1.0 - a,
+                "below at {ti}"
+            );
+        }
+    }
+}
