@@ -408,10 +408,27 @@ fn discrete_update(
             }
         }
     }
+    // An equation `y = n` with y continuous gives y, not n, wherever n has
+    // another equation: such candidates come last.
+    let continuous_side = |e: &Expr| matches!(e, Expr::Var(v) if m.vars[*v].variability == Variability::Continuous && m.is_unknown(*v));
+    let preferred: Vec<Vec<usize>> = m
+        .equations
+        .iter()
+        .zip(&inc)
+        .map(|(e, c)| {
+            if continuous_side(&e.lhs) || continuous_side(&e.rhs) {
+                Vec::new()
+            } else {
+                c.clone()
+            }
+        })
+        .collect();
     let mut visited = Visited::new(n);
-    for e in 0..m.equations.len() {
-        if var_of[e].is_none() && !inc[e].is_empty() {
-            augment(e, &inc, &mut eq_of, &mut var_of, &mut visited);
+    for candidates in [&preferred, &inc] {
+        for e in 0..m.equations.len() {
+            if var_of[e].is_none() && !candidates[e].is_empty() {
+                augment(e, candidates, &mut eq_of, &mut var_of, &mut visited);
+            }
         }
     }
     let mut diags = Vec::new();
@@ -440,11 +457,36 @@ fn discrete_update(
         let e = eq_of[c].unwrap_or_default();
         discrete_eq[e] = true;
         let eq = &m.equations[e];
-        value_of.push(if eq.lhs == Expr::Var(v) {
+        let value = if eq.lhs == Expr::Var(v) {
             eq.rhs.clone()
         } else {
             eq.lhs.clone()
-        });
+        };
+        // (a when-equation samples its values: they may be continuous)
+        if eq.origin.kind != crate::flat::OriginKind::When {
+            if let Some(culprit) = continuous_part(m, &value, false) {
+                diags.push(
+                    Diagnostic::error(
+                        format!(
+                            "the discrete variable `{}` is given a continuous-time expression: `{}`",
+                            m.vars[v].name,
+                            m.expr_text(&culprit)
+                        ),
+                        eq.origin.span,
+                        "this equation",
+                    )
+                    .with_help(
+                        "a discrete variable changes only at events: assign it in a when-equation \
+                         (`when sample(0, T) then u = x; end when;`), or compare with a relation \
+                         that generates events (not inside `noEvent`)",
+                    ),
+                );
+            }
+        }
+        value_of.push(value);
+    }
+    if !diags.is_empty() {
+        return Err(diags);
     }
     // order: a variable after the discrete variables it reads (not
     // through pre)
@@ -490,6 +532,40 @@ fn discrete_update(
         });
     }
     Ok((discrete, steps, discrete_eq))
+}
+
+/// The part of `e` that varies between events (a continuous variable,
+/// `time`, a derivative, or a relation inside `noEvent`), if any: a
+/// relation outside `noEvent` changes only at its events, so whatever it
+/// compares is fine (MLS §3.8.3).
+fn continuous_part(m: &FlatModel, e: &Expr, no_event: bool) -> Option<Expr> {
+    use crate::flat::Builtin;
+    match e {
+        Expr::Num(_) | Expr::Bool(_) | Expr::Str(_) => None,
+        Expr::Var(v) => (m.vars[*v].variability == Variability::Continuous && m.is_unknown(*v))
+            .then(|| e.clone()),
+        Expr::Time | Expr::Der(_) => Some(e.clone()),
+        Expr::Binary(op, _, _)
+            if op.is_relation() && !no_event && !matches!(op, BinOp::Eq | BinOp::Ne) =>
+        {
+            None
+        }
+        Expr::Binary(_, a, b) => {
+            continuous_part(m, a, no_event).or_else(|| continuous_part(m, b, no_event))
+        }
+        Expr::Unary(_, a) => continuous_part(m, a, no_event),
+        Expr::If(bs, o) => bs
+            .iter()
+            .find_map(|(c, v)| {
+                continuous_part(m, c, no_event).or_else(|| continuous_part(m, v, no_event))
+            })
+            .or_else(|| continuous_part(m, o, no_event)),
+        x if x.is_event_operator() => None,
+        Expr::Builtin(Builtin::NoEvent, args) => {
+            args.iter().find_map(|a| continuous_part(m, a, true))
+        }
+        Expr::Builtin(_, args) => args.iter().find_map(|a| continuous_part(m, a, no_event)),
+    }
 }
 
 /// The variables `e` reads at the instant, not through `pre`.

@@ -971,7 +971,9 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
     // keeps it, and evaluation takes `&self`).
     let has_disc = tape.ops.iter().any(|o| matches!(o, Op::Disc(_)));
     let nd = tape.n_discrete();
-    let nd_all = usize_lit(nd + Tape::N_FLAGS);
+    let nd_all = usize_lit(Tape::discrete_entries(nd));
+    let pre0 = usize_lit(Tape::pre_entry(nd, 0));
+    let pre_end = usize_lit(Tape::pre_entry(nd, nd));
     let ns = usize_lit(tape.samples.len());
     let samples: Vec<TokenStream> = tape
         .samples
@@ -1069,6 +1071,10 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                     for (v, c) in d.iter_mut().zip(&self.d[..#nd_lit]) { *v = c.get(); }
                 }
                 fn set_discrete(&self, d: &[f64]) {
+                    for (c, v) in self.d[..#nd_lit].iter().zip(d) { c.set(*v); }
+                    for (c, v) in self.d[#pre0..#pre_end].iter().zip(d) { c.set(*v); }
+                }
+                fn set_discrete_current(&self, d: &[f64]) {
                     for (c, v) in self.d[..#nd_lit].iter().zip(d) { c.set(*v); }
                 }
                 fn discrete_update(
@@ -1279,6 +1285,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                 ::hydro::model::modes_from_relations(self, t, x, z, modes, |i| Self::INCLUSIVE[i]);
             }
             fn is_time_relation(&self, i: usize) -> bool { Self::TIME_RELATION[i] }
+            fn relation_inclusive(&self, i: usize) -> bool { Self::INCLUSIVE.get(i).copied().unwrap_or(false) }
             fn next_time_event(&self, t: f64) -> f64 {
                 let te = self.th.iter().copied().filter(|c| c.is_finite() && *c > t).fold(f64::INFINITY, f64::min);
                 self.sm.iter().fold(te, |te, &(s, i)| te.min(::hydro::dsl::ir::next_sample(t, s, i)))

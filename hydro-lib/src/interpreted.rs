@@ -112,7 +112,7 @@ impl InterpretedModel {
     pub fn new(tape: Tape) -> InterpretedModel {
         let pattern = tape.jac.iter().map(|&(r, c, _)| (r, c)).collect();
         let regs = RefCell::new(vec![0.0; tape.ops.len()]);
-        let d = RefCell::new(vec![0.0; tape.n_discrete() + Tape::N_FLAGS]);
+        let d = RefCell::new(vec![0.0; Tape::discrete_entries(tape.n_discrete())]);
         let mut m = InterpretedModel {
             p: Vec::new(),
             overrides: Vec::new(),
@@ -237,6 +237,9 @@ impl Model for InterpretedModel {
     }
     fn relation_name(&self, i: usize) -> &str {
         &self.tape.relations[i].text
+    }
+    fn relation_inclusive(&self, i: usize) -> bool {
+        self.tape.relations.get(i).is_some_and(|r| r.inclusive)
     }
     fn n_parameters(&self) -> usize {
         self.tape.params.len()
@@ -521,6 +524,13 @@ impl Model for InterpretedModel {
         d.copy_from_slice(&self.d.borrow()[..self.tape.n_discrete()]);
     }
     fn set_discrete(&self, d: &[f64]) {
+        let nd = self.tape.n_discrete();
+        let mut held = self.d.borrow_mut();
+        held[..nd].copy_from_slice(&d[..nd]);
+        let pre = Tape::pre_entry(nd, 0);
+        held[pre..pre + nd].copy_from_slice(&d[..nd]);
+    }
+    fn set_discrete_current(&self, d: &[f64]) {
         let nd = self.tape.n_discrete();
         self.d.borrow_mut()[..nd].copy_from_slice(&d[..nd]);
     }

@@ -590,6 +590,13 @@ pub trait Model {
     /// use to evaluate nested branches.
     fn initial_modes(&self, _t: f64, _x: &[f64], _z: &[f64], _modes: &mut [bool]) {}
 
+    /// Whether relation `i` holds where its zero-crossing function is 0
+    /// (`<=`, `>=`), or not (`<`, `>`): at an event the solver sets each
+    /// mode to what its relation gives there.
+    fn relation_inclusive(&self, _i: usize) -> bool {
+        false
+    }
+
     /// Whether relation `i` depends on time and parameters only (a time
     /// event, hit exactly rather than searched for).
     fn is_time_relation(&self, _i: usize) -> bool {
@@ -628,13 +635,19 @@ pub trait Model {
     fn discrete(&self, _d: &mut [f64]) {}
 
     /// Hold `d` as the discrete state until it is set again: every
-    /// evaluation reads it.
+    /// evaluation reads it, and `pre` is `d` too.
     fn set_discrete(&self, _d: &[f64]) {}
 
-    /// One pass of the discrete update at `(t, x, z)` with the modes in
-    /// force: the new values of the discrete variables into `d` (their
-    /// `pre` values are the state held), and into `x_new` (a copy of `x` on
-    /// entry) the states a `reinit` sets. Returns what else happened.
+    /// Within an event iteration pass: the discrete values every
+    /// evaluation reads become `d`, the `pre` values stay those held
+    /// before (the last [`Model::set_discrete`]).
+    fn set_discrete_current(&self, _d: &[f64]) {}
+
+    /// The discrete update at `(t, x, z)` with the modes in force: the new
+    /// values of the discrete variables into `d`, from the `pre` values
+    /// held and the current values (which the continuous equations read,
+    /// [`Model::set_discrete_current`]), and into `x_new` (a copy of `x`
+    /// on entry) the states a `reinit` sets. Returns what else happened.
     #[allow(clippy::too_many_arguments)]
     fn discrete_update(
         &self,

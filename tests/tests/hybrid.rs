@@ -18,6 +18,7 @@ hydro::hydro_model!(NativeThermostat = Hybrid.Thermostat from "idioms/hybrid.hyd
 hydro::hydro_model!(NativeStop = Hybrid.Stop from "idioms/hybrid.hyd");
 hydro::hydro_model!(NativeEdges = Hybrid.Edges from "idioms/hybrid.hyd");
 hydro::hydro_model!(NativeAlgorithmic = Hybrid.Algorithmic from "idioms/hybrid.hyd");
+hydro::hydro_model!(NativeSameInstant = Hybrid.SameInstant from "idioms/hybrid.hyd");
 
 fn interpreted(model: &str) -> InterpretedModel {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("idioms/hybrid.hyd");
@@ -125,6 +126,20 @@ fn sample_instants_are_exact_over_a_long_run() {
 }
 
 #[test]
+fn a_sample_interval_that_is_not_positive_is_refused_before_the_run() {
+    let mut m = interpreted("Hybrid.SampledLag");
+    hydro::model::set_parameter_by_name(&mut m, "Ts", 0.0).expect("Ts is a parameter");
+    let Err((e, traj)) = hydro::simulate(&m, &options(1.0, 0.1)) else {
+        panic!("a sample of interval 0 never samples");
+    };
+    assert!(
+        matches!(&e, SolverError::Assertion { message, .. } if message.contains("interval of `sample` must be positive")),
+        "{e}"
+    );
+    assert!(traj.is_empty());
+}
+
+#[test]
 fn a_hysteresis_switch_switches_at_the_closed_form_instants() {
     let traj = both(&NativeThermostat::default(), "Hybrid.Thermostat", 6.0, 0.01);
     // on at 2, off at 2.5, then every 1.5 s on and 0.5 s later off
@@ -200,6 +215,46 @@ fn an_algorithm_section_assigns_with_for_while_if_and_when() {
     for (h, x) in held.iter().zip([0.0, 0.25, 0.5, 0.75, 1.0]) {
         assert!((h - x).abs() < 1e-9, "{h} against {x}");
     }
+}
+
+#[test]
+fn the_equations_of_an_instant_are_solved_together() {
+    let traj = both(
+        &NativeSameInstant::default(),
+        "Hybrid.SameInstant",
+        3.5,
+        0.05,
+    );
+    let (y, m) = (traj.column("y").expect("y"), traj.column("m").expect("m"));
+    let (s1, s2) = (
+        traj.column("s1").expect("s1"),
+        traj.column("s2").expect("s2"),
+    );
+    for i in 0..traj.len() {
+        // m samples y = 10 n after n's update at the same instant
+        assert_eq!(m[i], y[i], "m at {}", traj.t[i]);
+        // two samplers in series at the same instants hold the same value
+        assert_eq!(s1[i], s2[i], "s2 at {}", traj.t[i]);
+    }
+    // n = 3 at the sample at t = 2: `n >= 3` holds there
+    assert_eq!(distinct(&traj, "tThird"), vec![-1.0, 2.0]);
+    assert_eq!(traj.last("w"), Some(3.0));
+}
+
+#[test]
+fn terminate_at_initialization_ends_the_run_at_once() {
+    let traj = run(&interpreted("Hybrid.StopAtOnce"), 1.0, 0.1);
+    assert_eq!(traj.terminated, Some((0.0, "stop at once".to_string())));
+    assert_eq!(traj.len(), 1);
+}
+
+#[test]
+fn a_model_without_states_steps_past_instants_an_ulp_apart() {
+    // the sample at 0.3 (from 0 + 1·0.3) and the output time 3·0.1, one
+    // ulp later
+    let traj = run(&interpreted("Hybrid.NoStates"), 1.0, 0.1);
+    assert_eq!(traj.last("k"), Some(4.0));
+    assert_eq!(traj.last("y"), Some(1.0));
 }
 
 #[test]

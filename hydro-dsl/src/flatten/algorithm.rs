@@ -33,7 +33,7 @@ impl<'a> Flattener<'a> {
         let mut heads: Vec<(String, Span, bool)> = Vec::new();
         targets(alg.statements, false, &mut heads);
         let mut env = Locals::default();
-        let mut assigned: Vec<(String, Value, Span)> = Vec::new();
+        let mut assigned: Vec<(String, Value, Span, bool)> = Vec::new();
         for (name, span, in_when) in heads {
             let Some(child) = self.child(node, &name) else {
                 return Err(Diagnostic::error(
@@ -76,20 +76,25 @@ impl<'a> Flattener<'a> {
                 ));
             }
             env.set(&name, initial);
-            assigned.push((name, value, span));
+            assigned.push((name, value, span, in_when));
         }
         let path = self.nodes[node].path.clone();
         let mut ex = Exec::of_model(env, node, format!("the algorithm of `{path}`"));
         for st in alg.statements {
             self.statement(st, alg.scope.frame, &Expr::Bool(true), &mut ex)?;
         }
-        let origin = Origin {
-            kind: OriginKind::Equation,
-            component: path,
-            span: alg.span,
-        };
         let mut out = Vec::new();
-        for (name, value, span) in assigned {
+        for (name, value, span, in_when) in assigned {
+            // (a variable a when-statement assigns samples its values)
+            let origin = Origin {
+                kind: if in_when {
+                    OriginKind::When
+                } else {
+                    OriginKind::Equation
+                },
+                component: path.clone(),
+                span: alg.span,
+            };
             let end = ex.env.get(&name).cloned().unwrap_or(Value::Unassigned);
             self.equate(value, end, &origin, span, &mut out)?;
         }

@@ -191,13 +191,44 @@ impl<'a> Flattener<'a> {
                         ));
                     }
                 }
-                if let Some(iv) = v::constant(&i) {
-                    if iv.is_nan() || iv <= 0.0 {
+                match v::constant(&i) {
+                    Some(iv) if iv.is_nan() || iv <= 0.0 => {
                         return Err(Diagnostic::error(
                             format!("the interval of `sample` must be positive, it is {iv}"),
                             interval.span,
                             "here",
                         ));
+                    }
+                    Some(_) => {}
+                    // of parameters: checked before the run (`--set`)
+                    None => {
+                        let location = self.lib.sources.location(interval.span);
+                        self.asserts.push(crate::flat::Assert {
+                            condition: Expr::bin(BinOp::Gt, i.clone(), Expr::Num(0.0)),
+                            message: vec![
+                                MessagePart::Text(
+                                    "the interval of `sample` must be positive, it is ".into(),
+                                ),
+                                MessagePart::Value(
+                                    i.clone(),
+                                    Format {
+                                        kind: FormatKind::Real {
+                                            significant_digits: 6,
+                                        },
+                                        min_length: 0,
+                                        left_justified: true,
+                                    },
+                                ),
+                            ],
+                            level: crate::flat::AssertLevel::Error,
+                            kind: crate::flat::CheckKind::Assert,
+                            origin: crate::flat::Origin {
+                                kind: crate::flat::OriginKind::Equation,
+                                component: String::new(),
+                                span: interval.span,
+                            },
+                            location,
+                        });
                     }
                 }
                 return Ok(Value::Scalar(

@@ -229,6 +229,20 @@ impl<'a> Flattener<'a> {
             }
             return Ok(());
         }
+        // MLS §8.3.5: a when-equation inside an if-equation needs
+        // parameter conditions (decided above)
+        let bodies = branches.iter().map(|b| b.1.as_slice()).chain(else_);
+        for body in bodies {
+            if let Some(w) = body.iter().find_map(when_inside) {
+                return Err(Diagnostic::error(
+                    "a when-equation inside an if-equation whose condition changes during the simulation",
+                    w,
+                    "this when-equation",
+                )
+                .with_label(span, "in this if-equation")
+                .with_help("put the condition into the when-condition (`when c and x > 1 then`), or make it a parameter"));
+            }
+        }
         let mut blocks = Vec::new();
         for (_, body) in branches {
             let mut b = Vec::new();
@@ -318,6 +332,11 @@ impl<'a> Flattener<'a> {
         };
         self.vars[v].hidden = true;
         self.vars[v].final_ = true;
+        if !parameter {
+            // a value the compiler keeps (an iteration of an inlined loop),
+            // computed wherever it is read, whatever its type
+            self.vars[v].variability = Variability::Continuous;
+        }
         if parameter {
             self.vars[v].binding = Some(e.clone());
             self.info[v].binding = Some(Some(e));
@@ -802,5 +821,20 @@ impl<'a> Flattener<'a> {
             }
         }
         free.clear();
+    }
+}
+
+/// The place of a when-equation in `eq` (itself, or inside its if- and
+/// for-equations).
+fn when_inside(eq: &ast::Equation) -> Option<Span> {
+    match &eq.kind {
+        EquationKind::When { .. } => Some(eq.span),
+        EquationKind::If { branches, else_ } => branches
+            .iter()
+            .flat_map(|b| b.1.iter())
+            .chain(else_.iter().flatten())
+            .find_map(when_inside),
+        EquationKind::For { body, .. } => body.iter().find_map(when_inside),
+        _ => None,
     }
 }

@@ -296,6 +296,19 @@ impl<'a> Flattener<'a> {
         // them may instantiate package constants (which add no equations).
         let pending = std::mem::take(&mut self.pending);
         for p in &pending {
+            if p.initial && matches!(p.eq.kind, crate::ast::EquationKind::When { .. }) {
+                self.err(
+                    Diagnostic::error(
+                        "a when-equation cannot be an initial equation",
+                        p.eq.span,
+                        "in an initial equation section",
+                    )
+                    .with_help(
+                        "write it in an equation section: `when initial() then` acts at the start",
+                    ),
+                );
+                continue;
+            }
             let mut out = Vec::new();
             self.equation(p.eq, &expr::Ctx::instance(p.scope), &mut out);
             if p.initial {

@@ -229,7 +229,8 @@ impl<'a> Lower<'a> {
         match b {
             Pre => match &args[0] {
                 Expr::Var(v) if self.disc_index.contains_key(v) => {
-                    Ok(self.push(Op::Disc(self.disc_index[v])))
+                    let i = Tape::pre_entry(self.n_disc as usize, self.disc_index[v] as usize);
+                    Ok(self.push(Op::Disc(i as u32)))
                 }
                 // of a continuous variable: its value at the event
                 other => self.lower(other, no_event),

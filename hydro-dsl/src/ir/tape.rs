@@ -33,9 +33,9 @@ pub enum Op {
     Not(Reg),
     /// `if c != 0 then a else b`.
     Select(Reg, Reg, Reg),
-    /// Entry `i` of the discrete state: the value a discrete variable holds
-    /// (its `pre` value in the discrete update), or past the discrete
-    /// variables the flags of the update ([`Tape::FLAG_INITIAL`], …).
+    /// Entry `i` of the discrete state ([`Tape::discrete_entries`]): the
+    /// value of a discrete variable, a flag of the update
+    /// ([`Tape::FLAG_INITIAL`], …), or a `pre` value ([`Tape::pre_entry`]).
     Disc(u32),
     /// `sample(start, interval)` where `active` (the first pass of an
     /// event) is nonzero: 1.0 at `t = start + k·interval`, else 0.0
@@ -262,6 +262,19 @@ impl Tape {
 
     pub fn n_discrete(&self) -> usize {
         self.discrete_names.len()
+    }
+
+    /// The entries of the discrete state of a model with `nd` discrete
+    /// variables: their values (read by every equation), the flags of the
+    /// update, then their `pre` values (the values held before the event;
+    /// equal to the values between events).
+    pub const fn discrete_entries(nd: usize) -> usize {
+        2 * nd + Self::N_FLAGS
+    }
+
+    /// The entry of the `pre` value of discrete variable `i`.
+    pub const fn pre_entry(nd: usize, i: usize) -> usize {
+        nd + Self::N_FLAGS + i
     }
 
     /// The instructions needed to compute the registers `roots`, in tape

@@ -133,7 +133,7 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     let finish = |stats: &Stats, stepper: &S, t: f64, y: &[f64], modes: &[bool]| {
         summary(model, stats, stepper, start_clock, t, y, modes)
     };
-    let (y, modes) = match start(model, opts, &mut checks, &mut stats, t0, observer) {
+    let (y, modes, stop) = match start(model, opts, &mut checks, &mut stats, t0, observer) {
         Ok(v) => v,
         Err(Start::Parameters(e)) => return Err((e, RunSummary::empty(model, t0))),
         Err(Start::Failed(e, y, modes)) => {
@@ -153,6 +153,12 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
     while next_out < output_times.len() && output_times[next_out] <= t0 {
         observer.output(t0, &y, stepper.modes());
         next_out += 1;
+    }
+    if let Some(i) = stop {
+        // a `terminate` at the start
+        let mut s = finish(&stats, &stepper, t0, &y, &modes);
+        s.terminated = Some((t0, model.terminate_message(i).to_string()));
+        return Ok(s);
     }
     let mut events = EventHandler::new(model);
     let mut ybuf = vec![0.0; nn];
@@ -187,7 +193,7 @@ pub fn integrate_with<M: Model, S: Stepper, O: Observer>(
             );
             (t_te, handled)
         } else {
-            let t_stop = step_target(model, stepper.t(), t_te, output_times.get(next_out));
+            let t_stop = step_target(model, stepper.t(), t_te, &output_times[next_out..]);
             if let Err(e) = stepper.step(t_stop.min(t_end)) {
                 fail_here!(e);
             }
@@ -345,14 +351,22 @@ fn summary<M: Model, S: Stepper>(
 /// without states, which has no error to bound its steps, also at the next
 /// output time (so that its relations are looked at at least there, as
 /// OpenModelica does), unless a time event is as close.
-fn step_target<M: Model>(model: &M, t: f64, t_te: f64, next_output: Option<&f64>) -> f64 {
-    match next_output {
-        Some(&t_out) if model.n_states() == 0 && t_out > t && t_te - t_out > min_step(t, 0.0) => {
-            t_te.min(t_out)
-        }
+fn step_target<M: Model>(model: &M, t: f64, t_te: f64, outputs: &[f64]) -> f64 {
+    let tiny = min_step(t, 0.0);
+    if model.n_states() > 0 {
+        return t_te;
+    }
+    // (an output time within round-off of t or of the time event is
+    // reached by the step to the next one)
+    match outputs.iter().find(|&&t_out| t_out - t > tiny) {
+        Some(&t_out) if t_te - t_out > tiny => t_te.min(t_out),
         _ => t_te,
     }
 }
+
+/// The start reached: the solution, the modes, and the `terminate` that
+/// acted at t0 (if any).
+type Started = (Vec<f64>, Vec<bool>, Option<usize>);
 
 /// A start that failed: on the parameters (nothing computed), or later
 /// with the values reached.
@@ -363,7 +377,8 @@ enum Start {
 
 /// The start at `t0`: the checks of the parameters, the start values, the
 /// initial modes and the consistent algebraic unknowns (iterated until the
-/// modes hold), and the checks there.
+/// modes hold), the discrete update at initialization and the event at
+/// t0, and the checks there. Also the `terminate` that acted, if one did.
 // the error carries the values reached by design
 #[allow(clippy::result_large_err)]
 fn start<M: Model, O: Observer>(
@@ -373,7 +388,7 @@ fn start<M: Model, O: Observer>(
     stats: &mut Stats,
     t0: f64,
     observer: &mut O,
-) -> Result<(Vec<f64>, Vec<bool>), Start> {
+) -> Result<Started, Start> {
     let n = model.n_states();
     let mut y = vec![0.0; n + model.n_algebraic()];
     {
@@ -411,6 +426,7 @@ fn start<M: Model, O: Observer>(
             break;
         }
     }
+    let mut stop = None;
     if model.n_discrete() > 0 {
         // the discrete update at initialization (`initial()`), then the
         // event at t0 (samples starting there)
@@ -439,8 +455,12 @@ fn start<M: Model, O: Observer>(
                 model, t0, 0.0, &mut y, &mut modes, opts, stats, flags, init, &mut zc, &mut flipped,
             );
             match settled {
-                Ok(s) if s.discrete_changed || s.reinit => stats.discrete_events += 1,
-                Ok(_) => {}
+                Ok(s) => {
+                    if s.discrete_changed || s.reinit {
+                        stats.discrete_events += 1;
+                    }
+                    stop = stop.or(s.terminate);
+                }
                 Err(e) => return Err(Start::Failed(e, y, modes)),
             }
         }
@@ -456,5 +476,5 @@ fn start<M: Model, O: Observer>(
     if let Err(e) = checks.run(model, t0, 0.0, &y, &modes, false, observer) {
         return Err(Start::Failed(e, y, modes));
     }
-    Ok((y, modes))
+    Ok((y, modes, stop))
 }

@@ -384,13 +384,16 @@ impl Settled {
     }
 }
 
-/// Settle the instant `t` (MLS §8.6): the algebraic unknowns consistent
-/// with the modes and the discrete state, the modes that then disagree
-/// with their relations flipped (at initialization: computed from them),
-/// and the discrete update applied (its new values held, `reinit`s set),
-/// again until nothing changes, at most
-/// [`SolverOptions::max_event_iterations`] times. `flags.instant` holds
-/// for the first pass only.
+/// Settle the instant `t` (MLS §8.6). Each pass solves the equations of
+/// the instant together with the `pre` values held: the algebraic
+/// unknowns consistent with the modes and the discrete values, the modes
+/// that then disagree with their relations flipped (at initialization:
+/// computed from them), the discrete update, again until the discrete
+/// values no longer change (the continuous equations read the new values,
+/// the `pre` values stay). Then the `reinit`s apply, the new values are
+/// held as the `pre` values of the next pass, and passes repeat until one
+/// changes nothing. At most [`SolverOptions::max_event_iterations`] of
+/// each; `flags.instant` (samples) holds in the first pass only.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn settle<M: Model>(
     model: &M,
@@ -408,72 +411,96 @@ pub(super) fn settle<M: Model>(
     let n = model.n_states();
     let nd = model.n_discrete();
     let mut out = Settled::default();
-    let mut d_old = vec![0.0; nd];
+    let mut held = vec![0.0; nd];
+    let mut cur = vec![0.0; nd];
     let mut d_new = vec![0.0; nd];
     let mut x_new = vec![0.0; n];
     let mut init_modes = vec![false; modes.len()];
     let mut last = String::new();
+    let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
     for _ in 0..=opts.max_event_iterations {
-        consistent_z(
-            model,
-            t,
-            h,
-            y,
-            modes,
-            opts,
-            opts.analytic_jacobian,
-            init,
-            stats,
-        )?;
-        let mut changed = false;
-        if init {
-            let (x, z) = y.split_at(n);
-            model.initial_modes(t, x, z, &mut init_modes);
-            if init_modes != modes {
-                modes.copy_from_slice(&init_modes);
-                changed = true;
-                last = "the initial modes".to_string();
-            }
-        } else {
-            let before = flipped.len();
-            flip_inconsistent(model, t, y, modes, zc, flipped);
-            if flipped.len() > before {
-                out.flips += flipped.len() - before;
-                changed = true;
-                if let Some(&i) = flipped.last() {
-                    last = model.relation_name(i).to_string();
+        model.discrete(&mut held);
+        cur.copy_from_slice(&held);
+        let mut reinit = false;
+        let mut settled = false;
+        for _ in 0..=opts.max_event_iterations {
+            consistent_z(
+                model,
+                t,
+                h,
+                y,
+                modes,
+                opts,
+                opts.analytic_jacobian,
+                init,
+                stats,
+            )?;
+            let mut changed = false;
+            if init {
+                let (x, z) = y.split_at(n);
+                model.initial_modes(t, x, z, &mut init_modes);
+                if init_modes != modes {
+                    modes.copy_from_slice(&init_modes);
+                    changed = true;
+                    last = "the initial modes".to_string();
+                }
+            } else {
+                let before = flipped.len();
+                flip_inconsistent(model, t, y, modes, zc, flipped);
+                if flipped.len() > before {
+                    out.flips += flipped.len() - before;
+                    changed = true;
+                    if let Some(&i) = flipped.last() {
+                        last = model.relation_name(i).to_string();
+                    }
                 }
             }
-        }
-        if nd > 0 {
-            model.discrete(&mut d_old);
-            d_new.copy_from_slice(&d_old);
-            x_new.copy_from_slice(&y[..n]);
-            let effects = {
-                let (x, z) = y.split_at(n);
-                model.discrete_update(t, x, z, modes, flags, &mut d_new, &mut x_new)
-            };
-            flags.instant = false;
-            if effects.terminate.is_some() && out.terminate.is_none() {
-                out.terminate = effects.terminate;
+            if nd > 0 {
+                d_new.copy_from_slice(&cur);
+                x_new.copy_from_slice(&y[..n]);
+                let effects = {
+                    let (x, z) = y.split_at(n);
+                    model.discrete_update(t, x, z, modes, flags, &mut d_new, &mut x_new)
+                };
+                reinit = effects.reinit && x_new[..] != y[..n];
+                if effects.terminate.is_some() && out.terminate.is_none() {
+                    out.terminate = effects.terminate;
+                }
+                if let Some(k) = (0..nd)
+                    .rev()
+                    .find(|&k| d_new[k].to_bits() != cur[k].to_bits())
+                {
+                    cur.copy_from_slice(&d_new);
+                    model.set_discrete_current(&cur);
+                    out.last_discrete = Some(k);
+                    changed = true;
+                    last = model.discrete_name(k).to_string();
+                }
             }
-            if let Some(k) = (0..nd)
-                .rev()
-                .find(|&k| d_new[k].to_bits() != d_old[k].to_bits())
-            {
-                model.set_discrete(&d_new);
-                out.discrete_changed = true;
-                out.last_discrete = Some(k);
-                changed = true;
-                last = model.discrete_name(k).to_string();
-            }
-            if effects.reinit && x_new[..] != y[..n] {
-                y[..n].copy_from_slice(&x_new);
-                out.reinit = true;
-                changed = true;
+            if !changed {
+                settled = true;
+                break;
             }
         }
-        if !changed {
+        if !settled {
+            return Err(SolverError::EventIteration {
+                t,
+                h,
+                variable: last,
+            });
+        }
+        flags.instant = false;
+        if reinit {
+            y[..n].copy_from_slice(&x_new);
+            out.reinit = true;
+        }
+        let discrete_changed = !same(&cur, &held);
+        if discrete_changed {
+            model.set_discrete(&cur);
+            out.discrete_changed = true;
+        }
+        // another pass where the pass changed what the next one reads
+        if !(discrete_changed || reinit) {
             return Ok(out);
         }
     }
@@ -484,9 +511,10 @@ pub(super) fn settle<M: Model>(
     })
 }
 
-/// Flip the modes of every state relation whose zero-crossing function has
-/// the sign opposite to its mode at `(t, y)`; returns how many flipped and
-/// appends their indices to `flipped`.
+/// Flip the modes of every state relation that disagrees with its relation
+/// at `(t, y)` (its zero-crossing function of the other sign, or 0 where
+/// that decides: `n >= 3` at n = 3); returns how many flipped and appends
+/// their indices to `flipped`.
 fn flip_inconsistent<M: Model>(
     model: &M,
     t: f64,
@@ -503,8 +531,9 @@ fn flip_inconsistent<M: Model>(
         if model.is_time_relation(i) {
             continue;
         }
-        let s = if modes[i] { zc[i] } else { -zc[i] };
-        if s < 0.0 {
+        // what the relation gives here: `>=` holds at 0, `>` does not
+        let holds = zc[i] > 0.0 || (zc[i] == 0.0 && model.relation_inclusive(i));
+        if holds != modes[i] && !zc[i].is_nan() {
             modes[i] = !modes[i];
             flipped.push(i);
             count += 1;
