@@ -430,6 +430,19 @@ impl FlatModel {
         )
     }
 
+    /// Whether `e` reads parameters and constants only (no unknown, no
+    /// `time`, no derivative, no `pre`, `sample` or `initial()`).
+    pub fn reads_parameters_only(&self, e: &Expr) -> bool {
+        let mut ok = true;
+        e.visit(&mut |s| match s {
+            Expr::Var(v) if self.is_unknown(*v) => ok = false,
+            Expr::Der(_) | Expr::Time => ok = false,
+            e if e.is_event_operator() => ok = false,
+            _ => {}
+        });
+        ok
+    }
+
     pub fn unknowns(&self) -> impl Iterator<Item = VarId> + '_ {
         (0..self.vars.len()).filter(|&v| self.is_unknown(v))
     }

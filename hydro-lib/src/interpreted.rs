@@ -160,6 +160,22 @@ impl InterpretedModel {
             .collect();
     }
 
+    /// Run `prog` at `(t, x, z, modes)` with the parameters and the
+    /// discrete state: the registers, borrowed.
+    fn run(
+        &self,
+        prog: &[u32],
+        t: f64,
+        x: &[f64],
+        z: &[f64],
+        modes: &[bool],
+    ) -> std::cell::RefMut<'_, Vec<f64>> {
+        let mut regs = self.regs.borrow_mut();
+        self.tape
+            .run(prog, t, x, z, &self.p, &self.d.borrow(), modes, &mut regs);
+        regs
+    }
+
     /// Run `prog` at `(t, x, z, modes)` and scatter the registers of
     /// `entries` (row, column, register) into the column-major `out` with
     /// `rows` rows.
@@ -171,9 +187,7 @@ impl InterpretedModel {
         (t, x, z, modes): (f64, &[f64], &[f64], &[bool]),
         out: &mut [f64],
     ) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape
-            .run(prog, t, x, z, &self.p, &self.d.borrow(), modes, &mut regs);
+        let regs = self.run(prog, t, x, z, modes);
         for &(row, col, r) in entries {
             out[row + col * rows] = regs[r as usize];
         }
@@ -300,17 +314,7 @@ impl Model for InterpretedModel {
         }
     }
     fn checks(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], holds: &mut [bool]) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_checks,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_checks, t, x, z, modes);
         for (h, c) in holds.iter_mut().zip(&self.tape.checks) {
             *h = regs[c.cond as usize] != 0.0;
         }
@@ -319,17 +323,7 @@ impl Model for InterpretedModel {
         let Some(c) = self.tape.checks.get(i) else {
             return String::new();
         };
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_checks,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_checks, t, x, z, modes);
         let mut out = String::new();
         for part in &c.message {
             match part {
@@ -383,17 +377,7 @@ impl Model for InterpretedModel {
         &self.tape.init_states
     }
     fn initial_residual(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], res: &mut [f64]) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_init,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_init, t, x, z, modes);
         for (d, &r) in res.iter_mut().zip(&self.tape.init_res) {
             *d = regs[r as usize];
         }
@@ -412,17 +396,7 @@ impl Model for InterpretedModel {
         true
     }
     fn eval(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], dx: &mut [f64], res: &mut [f64]) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_eval,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_eval, t, x, z, modes);
         for (d, &r) in dx.iter_mut().zip(&self.tape.f) {
             *d = regs[r as usize];
         }
@@ -459,34 +433,14 @@ impl Model for InterpretedModel {
         modes: &[bool],
         values: &mut [f64],
     ) -> bool {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_jac,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_jac, t, x, z, modes);
         for (v, &(_, _, r)) in values.iter_mut().zip(&self.tape.jac) {
             *v = regs[r as usize];
         }
         true
     }
     fn zero_crossings(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], zc: &mut [f64]) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_zc,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_zc, t, x, z, modes);
         for (o, rel) in zc.iter_mut().zip(&self.tape.relations) {
             *o = regs[rel.zc as usize];
         }
@@ -552,17 +506,7 @@ impl Model for InterpretedModel {
             held[nd + Tape::FLAG_INSTANT] = b(flags.instant);
             held[nd + Tape::FLAG_TERMINAL] = b(flags.terminal);
         }
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_update,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_update, t, x, z, modes);
         {
             let mut held = self.d.borrow_mut();
             for f in 0..Tape::N_FLAGS {
@@ -598,17 +542,7 @@ impl Model for InterpretedModel {
         }
     }
     fn outputs(&self, t: f64, x: &[f64], z: &[f64], modes: &[bool], y: &mut [f64]) {
-        let mut regs = self.regs.borrow_mut();
-        self.tape.run(
-            &self.tape.prog_out,
-            t,
-            x,
-            z,
-            &self.p,
-            &self.d.borrow(),
-            modes,
-            &mut regs,
-        );
+        let regs = self.run(&self.tape.prog_out, t, x, z, modes);
         for (o, (_, r)) in y.iter_mut().zip(&self.tape.outputs) {
             *o = regs[*r as usize];
         }

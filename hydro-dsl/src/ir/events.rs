@@ -9,16 +9,7 @@ use crate::flat::{Expr, FlatModel};
 /// `a OP b` with `a - b = A·time + B`, `A` a nonzero number and `B` of
 /// parameters (`time - t0 > 1`, `2*time >= T`), at `c = -B/A`.
 pub(super) fn time_threshold(m: &FlatModel, op: BinOp, a: &Expr, b: &Expr) -> Option<(Expr, bool)> {
-    let param_only = |e: &Expr| {
-        let mut ok = true;
-        e.visit(&mut |s| match s {
-            Expr::Var(v) if m.is_unknown(*v) => ok = false,
-            Expr::Der(_) | Expr::Time => ok = false,
-            e if e.is_event_operator() => ok = false,
-            _ => {}
-        });
-        ok
-    };
+    let param_only = |e: &Expr| m.reads_parameters_only(e);
     match (a, b) {
         // time > c, time >= c hold after c; time < c, time <= c before.
         (Expr::Time, c) if param_only(c) => Some((c.clone(), matches!(op, BinOp::Gt | BinOp::Ge))),

@@ -455,16 +455,7 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
     };
     let mut init_eqs_rest = Vec::new();
     for (e_idx, eq) in m.initial_equations.iter().enumerate() {
-        let param_only = |e: &Expr| {
-            let mut ok = true;
-            e.visit(&mut |s| match s {
-                Expr::Var(v) if m.is_unknown(*v) => ok = false,
-                Expr::Der(_) | Expr::Time => ok = false,
-                e if e.is_event_operator() => ok = false,
-                _ => {}
-            });
-            ok
-        };
+        let param_only = |e: &Expr| m.reads_parameters_only(e);
         match (discrete_of(&eq.lhs), discrete_of(&eq.rhs)) {
             (Some(v), _) if param_only(&eq.rhs) => {
                 discrete_start.insert(v, renumber(m, &eq.rhs, &l.param_index));
@@ -476,16 +467,7 @@ pub fn lower(m: &FlatModel, sorted: &Sorted) -> Result<Tape, Vec<Diagnostic>> {
         }
     }
     for (e_idx, eq) in init_eqs_rest {
-        let param_only = |e: &Expr| {
-            let mut ok = true;
-            e.visit(&mut |s| match s {
-                Expr::Var(v) if m.is_unknown(*v) => ok = false,
-                Expr::Der(_) | Expr::Time => ok = false,
-                e if e.is_event_operator() => ok = false,
-                _ => {}
-            });
-            ok
-        };
+        let param_only = |e: &Expr| m.reads_parameters_only(e);
         let target = match (&eq.lhs, &eq.rhs) {
             (Expr::Var(v), e) | (e, Expr::Var(v)) if param_only(e) => sorted
                 .states
@@ -749,13 +731,7 @@ fn lower_checks(l: &mut Lower<'_>, m: &FlatModel) -> Result<Vec<Check>, Vec<Diag
     let mut out = Vec::new();
     let mut diags = Vec::new();
     for a in &m.asserts {
-        let mut parameters_only = true;
-        a.condition.visit(&mut |s| match s {
-            Expr::Var(v) if m.is_unknown(*v) => parameters_only = false,
-            Expr::Der(_) | Expr::Time => parameters_only = false,
-            e if e.is_event_operator() => parameters_only = false,
-            _ => {}
-        });
+        let parameters_only = m.reads_parameters_only(&a.condition);
         let cond = match l.lower(&a.condition, true) {
             Ok(r) => r,
             Err(d) => {
