@@ -313,8 +313,43 @@ impl<'a> Flattener<'a> {
     /// with the equation `name = e`.
     pub fn auxiliary(&mut self, name: &str, e: Expr, ty: super::value::Ty, span: Span) -> Expr {
         let parameter = self.is_parameter_expr(&e);
+        let variability = parameter.then_some(ast::Variability::Parameter);
+        let Some(v) = self.hidden_scalar(name, ty, variability, span) else {
+            return e;
+        };
+        if parameter {
+            self.vars[v].binding = Some(e.clone());
+            self.info[v].binding = Some(Some(e));
+        } else {
+            // a value the compiler keeps (an iteration of an inlined loop),
+            // computed wherever it is read, whatever its type
+            self.vars[v].variability = Variability::Continuous;
+            self.info[v].binding = Some(None);
+            self.equations.push(Equation {
+                lhs: Expr::Var(v),
+                rhs: e,
+                origin: Origin {
+                    kind: OriginKind::Binding,
+                    component: String::new(),
+                    span,
+                },
+            });
+        }
+        Expr::Var(v)
+    }
+
+    /// A hidden, final scalar of the root class named `name` (a name no
+    /// model can write), for a value the compiler keeps; `None` if none
+    /// could be made.
+    pub(super) fn hidden_scalar(
+        &mut self,
+        name: &str,
+        ty: super::value::Ty,
+        variability: Option<ast::Variability>,
+        span: Span,
+    ) -> Option<VarId> {
         let pre = super::instance::Prefixes {
-            variability: parameter.then_some(ast::Variability::Parameter),
+            variability,
             ..super::instance::Prefixes::default()
         };
         let root = self.root;
@@ -328,31 +363,11 @@ impl<'a> Flattener<'a> {
             String::new(),
         );
         let super::instance::NodeKind::Scalar(v) = self.nodes[node].kind else {
-            return e;
+            return None;
         };
         self.vars[v].hidden = true;
         self.vars[v].final_ = true;
-        if !parameter {
-            // a value the compiler keeps (an iteration of an inlined loop),
-            // computed wherever it is read, whatever its type
-            self.vars[v].variability = Variability::Continuous;
-        }
-        if parameter {
-            self.vars[v].binding = Some(e.clone());
-            self.info[v].binding = Some(Some(e));
-        } else {
-            self.info[v].binding = Some(None);
-            self.equations.push(Equation {
-                lhs: Expr::Var(v),
-                rhs: e,
-                origin: Origin {
-                    kind: OriginKind::Binding,
-                    component: String::new(),
-                    span,
-                },
-            });
-        }
-        Expr::Var(v)
+        Some(v)
     }
 
     /// The binding of variable `v` as a flat expression (resolved once).

@@ -67,6 +67,25 @@ pub(super) struct Exec {
 }
 
 impl Exec {
+    /// The scope of a statement of this execution in `frame`.
+    fn scope(&self, frame: FrameId) -> Scope {
+        Scope {
+            node: self.node,
+            frame,
+        }
+    }
+
+    /// The context of a statement of this execution in `scope`: its
+    /// variables as locals.
+    fn ctx(&self, scope: Scope) -> Ctx<'_> {
+        Ctx {
+            scope,
+            locals: Some(&self.env),
+            depth: self.depth,
+            end: None,
+        }
+    }
+
     /// The execution of an algorithm section of instance `node`, on the
     /// initial values `env` of the variables it assigns.
     pub(super) fn of_model(env: Locals, node: super::NodeId, name: String) -> Exec {
@@ -663,19 +682,11 @@ impl<'a> Flattener<'a> {
         ex: &mut Exec,
         guard: Expr,
     ) -> Result<(), Diagnostic> {
-        let scope = Scope {
-            node: ex.node,
-            frame,
-        };
+        let scope = ex.scope(frame);
         match &st.kind {
             StatementKind::Assign { target, value } => {
                 let val = {
-                    let ctx = Ctx {
-                        scope,
-                        locals: Some(&ex.env),
-                        depth: ex.depth,
-                        end: None,
-                    };
+                    let ctx = ex.ctx(scope);
                     self.value(value, &ctx)?
                 };
                 self.assign(target, val, &guard, frame, ex)?;
@@ -686,12 +697,7 @@ impl<'a> Flattener<'a> {
                 args,
             } => {
                 let outs = {
-                    let ctx = Ctx {
-                        scope,
-                        locals: Some(&ex.env),
-                        depth: ex.depth,
-                        end: None,
-                    };
+                    let ctx = ex.ctx(scope);
                     let Some(found) = self.lookup_class(frame, func) else {
                         return Err(Diagnostic::error(
                             format!("unknown function `{}`", func.dotted()),
@@ -727,12 +733,7 @@ impl<'a> Flattener<'a> {
                 let mut other = None;
                 for (c, body) in branches {
                     let cond = {
-                        let ctx = Ctx {
-                            scope,
-                            locals: Some(&ex.env),
-                            depth: ex.depth,
-                            end: None,
-                        };
+                        let ctx = ex.ctx(scope);
                         self.scalar_value(c, &ctx)?.0
                     };
                     match v::truth(&cond) {
@@ -777,12 +778,7 @@ impl<'a> Flattener<'a> {
                 let mut n = 0usize;
                 loop {
                     let cond = {
-                        let ctx = Ctx {
-                            scope,
-                            locals: Some(&ex.env),
-                            depth: ex.depth,
-                            end: None,
-                        };
+                        let ctx = ex.ctx(scope);
                         self.scalar_value(condition, &ctx)?.0
                     };
                     if v::truth(&ex.guard(path)) == Some(false) {
@@ -834,12 +830,7 @@ impl<'a> Flattener<'a> {
             StatementKind::Call { func, args }
                 if ex.node.is_some() && func.dotted() == "terminate" =>
             {
-                let ctx = Ctx {
-                    scope,
-                    locals: Some(&ex.env),
-                    depth: ex.depth,
-                    end: None,
-                };
+                let ctx = ex.ctx(scope);
                 let origin = Origin {
                     kind: OriginKind::When,
                     component: String::new(),
@@ -850,12 +841,7 @@ impl<'a> Flattener<'a> {
             }
             StatementKind::Call { func, args } => {
                 if func.dotted() == "assert" {
-                    let ctx = Ctx {
-                        scope,
-                        locals: Some(&ex.env),
-                        depth: ex.depth,
-                        end: None,
-                    };
+                    let ctx = ex.ctx(scope);
                     let reached = ex.guard(path);
                     self.assertion(args, st.span, &ctx, &reached, "")?;
                     return Ok(());
@@ -871,28 +857,17 @@ impl<'a> Flattener<'a> {
                     ));
                 };
                 // a function called for its assertions
-                let ctx = Ctx {
-                    scope,
-                    locals: Some(&ex.env),
-                    depth: ex.depth,
-                    end: None,
-                };
+                let ctx = ex.ctx(scope);
                 self.call_function(found, args, st.span, &ctx)?;
             }
             StatementKind::When { branches } if ex.node.is_some() => {
                 // like an if-statement whose conditions are where each
                 // branch acts (it fires, and no earlier one does)
-                let ctx_scope = scope;
                 let mut earlier = Expr::Bool(false);
                 let mut runs: Vec<(Expr, Exec)> = Vec::new();
                 for (cond, body) in branches {
                     let fires = {
-                        let ctx = Ctx {
-                            scope: ctx_scope,
-                            locals: Some(&ex.env),
-                            depth: ex.depth,
-                            end: None,
-                        };
+                        let ctx = ex.ctx(scope);
                         let origin = Origin {
                             kind: OriginKind::When,
                             component: String::new(),
@@ -942,10 +917,7 @@ impl<'a> Flattener<'a> {
         ex: &mut Exec,
         span: Span,
     ) -> Result<(), Diagnostic> {
-        let scope = Scope {
-            node: ex.node,
-            frame,
-        };
+        let scope = ex.scope(frame);
         let mut running = v::and(ex.live(), no_event(cond.clone()));
         let mut iteration = 0usize;
         loop {
@@ -967,12 +939,7 @@ impl<'a> Flattener<'a> {
                 .map_err(|m| Diagnostic::error(m, span, "in this while loop"))?;
             self.keep_in_auxiliaries(ex, &before, iteration, span);
             cond = {
-                let ctx = Ctx {
-                    scope,
-                    locals: Some(&ex.env),
-                    depth: ex.depth,
-                    end: None,
-                };
+                let ctx = ex.ctx(scope);
                 self.scalar_value(condition, &ctx)?.0
             };
             running = v::and(running, v::and(ex.live(), no_event(cond.clone())));
@@ -1085,15 +1052,7 @@ impl<'a> Flattener<'a> {
             return Ok(());
         };
         let values = {
-            let ctx = Ctx {
-                scope: Scope {
-                    node: ex.node,
-                    frame,
-                },
-                locals: Some(&ex.env),
-                depth: ex.depth,
-                end: None,
-            };
+            let ctx = ex.ctx(ex.scope(frame));
             self.iterator_values(idx, &ctx, span)?
         };
         if values.len() > MAX_ITERATIONS {
@@ -1141,15 +1100,7 @@ impl<'a> Flattener<'a> {
             .with_help("declare it as an output or a protected variable of the function"));
         };
         let new = {
-            let ctx = Ctx {
-                scope: Scope {
-                    node: ex.node,
-                    frame,
-                },
-                locals: Some(&ex.env),
-                depth: ex.depth,
-                end: None,
-            };
+            let ctx = ex.ctx(ex.scope(frame));
             self.update(&old, target, 0, val, &ctx)?
         };
         let merged = v::select_value(guard, new, old)

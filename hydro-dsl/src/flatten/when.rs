@@ -122,24 +122,10 @@ impl<'a> Flattener<'a> {
 
     /// A hidden discrete Boolean variable `name = e`.
     fn discrete_auxiliary(&mut self, name: &str, e: Expr, span: Span, origin: &Origin) -> Expr {
-        let root = self.root;
-        let node = self.new_scalar(
-            root,
-            name.to_string(),
-            Ty::Boolean,
-            super::modifier::Mod::default(),
-            super::instance::Prefixes {
-                variability: Some(ast::Variability::Discrete),
-                ..super::instance::Prefixes::default()
-            },
-            span,
-            String::new(),
-        );
-        let super::instance::NodeKind::Scalar(var) = self.nodes[node].kind else {
+        let discrete = Some(ast::Variability::Discrete);
+        let Some(var) = self.hidden_scalar(name, Ty::Boolean, discrete, span) else {
             return e;
         };
-        self.vars[var].hidden = true;
-        self.vars[var].final_ = true;
         self.info[var].binding = Some(None);
         self.equations.push(Equation {
             lhs: Expr::Var(var),
