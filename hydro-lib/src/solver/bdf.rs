@@ -15,6 +15,14 @@
 //! mass matrix `diag(I, 0)`: the algebraic rows of the Newton system are
 //! `∂g/∂y · δ = −g`, and the algebraic unknowns take part in prediction,
 //! error test and interpolation like the states (as in `ode15s`/DASSL).
+//! A start or restart loads `z' = −g_z⁻¹(g_x·f + g_t)` into the history
+//! (as `IDACalcIC` gives IDA), so that the first predictor is of order 1 in
+//! `z` as in `x`; after three error-test failures of one step a DAE's `z` is
+//! projected back onto `g = 0` before the restart at order 1 (the accepted
+//! `z` may be off it by more than the corrector's tolerance, which a
+//! convergence rate carried over from earlier steps let through; no step
+//! size passes the error test then, as on the transistor amplifier at
+//! rtol 1e-8).
 //!
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
@@ -74,11 +82,12 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::consistent::consistent_z_with;
 use super::linear::{DenseLu, LinearSolver};
 use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
 use super::stepper::{
-    checked_tolerances, clip_step, eval_checked, initial_step, min_step, Failure, JacobianWork,
-    Stepper,
+    algebraic_rate, checked_tolerances, clip_step, eval_checked, initial_step, min_step, Failure,
+    JacobianWork, Stepper,
 };
 use super::{Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
@@ -475,13 +484,11 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 variable: unknown_name(self.model, bad).to_string(),
             });
         }
-        for i in 0..self.n {
-            self.d[nn + i] = h * f[i];
-        }
         self.fbuf = f;
         self.jac_fresh = false;
         self.have_jac = false;
         self.lu_c = f64::NAN;
+        self.load_first_difference(h);
         self.rate = 1.0;
         self.order_cap = self.max_order;
         self.cap_steps = 0;
@@ -773,6 +780,9 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                     // reloaded from f (the rescaled history no longer
                     // predicts well at a much smaller step)
                     let h_new = (0.1f64).max(factor.min(0.25)) * self.h;
+                    if self.nz > 0 {
+                        self.reproject_algebraic();
+                    }
                     self.reload_order1(h_new)?;
                     continue;
                 }
@@ -823,12 +833,6 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.ytmp.copy_from_slice(&self.d[..nn]);
         let ok = self.eval_into(self.t, &self.ytmp, &mut f, &mut bad);
         self.stats.f_evals += 1;
-        if ok {
-            self.d[nn..].fill(0.0);
-            for i in 0..self.n {
-                self.d[nn + i] = h * f[i];
-            }
-        }
         self.fbuf = f;
         if !ok {
             return Err(SolverError::NonFinite {
@@ -837,10 +841,71 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 variable: unknown_name(self.model, bad).to_string(),
             });
         }
+        self.d[nn..].fill(0.0);
+        self.load_first_difference(h);
         self.order = 1;
         self.h = h;
         self.n_equal = 0;
         Ok(())
+    }
+
+    /// `D[1] = h·y'` from `f` in `fbuf` (evaluated at `(t, D[0])`) for the
+    /// states and, for a DAE, from [`algebraic_rate`] for the algebraic
+    /// unknowns (with a fresh Jacobian, which the first step then uses).
+    fn load_first_difference(&mut self, h: f64) {
+        let (n, nn) = (self.n, self.nn);
+        for i in 0..n {
+            self.d[nn + i] = h * self.fbuf[i];
+        }
+        if self.nz == 0 {
+            return;
+        }
+        self.compute_jacobian(self.t);
+        self.have_jac = true;
+        self.jac_fresh = true;
+        self.jac_age = 0;
+        let rate = algebraic_rate(
+            self.model,
+            &self.modes,
+            self.t,
+            &self.d[..nn],
+            &self.fbuf[..n],
+            &self.jac,
+            h,
+        );
+        self.stats.f_evals += 2;
+        if let Some(zp) = rate {
+            for (i, v) in zp.iter().enumerate() {
+                self.d[nn + n + i] = h * v;
+            }
+        }
+    }
+
+    /// Re-solve `g(t, x, z) = 0` for the algebraic unknowns of `D[0]` (the
+    /// states fixed): after repeated error-test failures of a DAE, the
+    /// accepted `z` may be off the constraint by more than the corrector's
+    /// tolerance (its convergence test trusts a rate carried over from
+    /// earlier steps), and no step size can then pass the error test,
+    /// which sees that offset as error. Keeps `D[0]` where the solve fails.
+    fn reproject_algebraic(&mut self) {
+        let nn = self.nn;
+        let mut y = self.d[..nn].to_vec();
+        let (rtol, atol) = (&self.rtol, &self.atol);
+        let tol = |c: usize| (rtol[c], atol[c]);
+        let ok = consistent_z_with(
+            self.model,
+            self.t,
+            self.h,
+            &mut y,
+            &self.modes,
+            &tol,
+            self.analytic,
+            false,
+            &mut self.stats,
+        );
+        if ok.is_ok() {
+            self.d[..nn].copy_from_slice(&y);
+        }
     }
 
     /// Set [`Bdf::worst`] to the unknown with the largest weighted error

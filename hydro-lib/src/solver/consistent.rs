@@ -23,6 +23,24 @@ pub(super) fn consistent_z<M: Model>(
     initial: bool,
     stats: &mut Stats,
 ) -> Result<(), SolverError> {
+    let tol = |c: usize| (opts.rtol.get(c), opts.atol.get(c));
+    consistent_z_with(model, t, h, y, modes, &tol, analytic, initial, stats)
+}
+
+/// [`consistent_z`] with the tolerances `(rtol, atol)` of unknown `c` from
+/// `tol` (a method's own, scaled by the nominal values).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn consistent_z_with<M: Model>(
+    model: &M,
+    t: f64,
+    h: f64,
+    y: &mut [f64],
+    modes: &[bool],
+    tol: &dyn Fn(usize) -> (f64, f64),
+    analytic: bool,
+    initial: bool,
+    stats: &mut Stats,
+) -> Result<(), SolverError> {
     let n = model.n_states();
     let nz = model.n_algebraic();
     let free: &[usize] = if initial {
@@ -41,7 +59,10 @@ pub(super) fn consistent_z<M: Model>(
     let w: Vec<f64> = cols
         .iter()
         .zip(&u)
-        .map(|(&c, v)| opts.rtol.get(c) * v.abs().max(1e-300) + opts.atol.get(c))
+        .map(|(&c, v)| {
+            let (rt, at) = tol(c);
+            rt * v.abs().max(1e-300) + at
+        })
         .collect();
     let (mut yy, mut yr) = (y.to_vec(), y.to_vec());
     let (mut dx, mut dxr) = (vec![0.0; n], vec![0.0; n]);

@@ -341,6 +341,51 @@ pub fn initial_step<M: Model>(
     }
 }
 
+/// The derivative of the algebraic unknowns, `z' = −g_z⁻¹ (g_x·x' + g_t)`,
+/// from the total derivative of `0 = g(t, x, z)` along the solution, with
+/// `x' = f` in `dx`, the Jacobian `jac` of `[f; g]` by `[x; z]` at
+/// `(t, y)` and `g_t` by a forward difference in `t`. A multistep method
+/// needs it in its starting history: with `z' = 0` the predictor is only
+/// of order 0 in `z`, and an algebraic unknown that moves from `t0` on (a
+/// flow through a chain of orifices from rest) fails the first error
+/// tests however small the step (IDA computes `z'` at `t0` for the same
+/// reason, `IDACalcIC`). `None` where `g_z` is singular or a value is not
+/// finite.
+pub fn algebraic_rate<M: Model>(
+    model: &M,
+    modes: &[bool],
+    t: f64,
+    y: &[f64],
+    dx: &[f64],
+    jac: &DMatrix<f64>,
+    h: f64,
+) -> Option<Vec<f64>> {
+    let n = model.n_states();
+    let nz = model.n_algebraic();
+    if nz == 0 {
+        return Some(Vec::new());
+    }
+    let (x, z) = y.split_at(n);
+    let (mut f0, mut g0) = (vec![0.0; n], vec![0.0; nz]);
+    let (mut f1, mut g1) = (vec![0.0; n], vec![0.0; nz]);
+    model.eval(t, x, z, modes, &mut f0, &mut g0);
+    let dt = 1e-7 * t.abs().max(h.abs()).max(f64::MIN_POSITIVE.sqrt());
+    model.eval(t + dt, x, z, modes, &mut f1, &mut g1);
+    let mut rhs = nalgebra::DVector::zeros(nz);
+    for i in 0..nz {
+        let mut s = (g1[i] - g0[i]) / dt;
+        for (j, dxj) in dx.iter().enumerate().take(n) {
+            s += jac[(n + i, j)] * dxj;
+        }
+        rhs[i] = -s;
+    }
+    let gz = jac.view((n, n), (nz, nz)).into_owned();
+    let zp = gz.lu().solve(&rhs)?;
+    zp.iter()
+        .all(|v| v.is_finite())
+        .then(|| zp.iter().copied().collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
