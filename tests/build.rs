@@ -25,8 +25,8 @@ fn main() {
     let mut lib = Library::new();
     lib.load(&Library::builtin_dir());
     let tape = flatten::flatten(&lib, "Fig16")
-        .and_then(|flat| {
-            let sorted = analysis::analyse(&flat)?;
+        .and_then(|mut flat| {
+            let sorted = analysis::analyse(&mut flat)?;
             ir::lower(&flat, &sorted)
         })
         .unwrap_or_else(|d| panic!("{}", diagnostic::render_all(&d, &lib.sources, false)));

@@ -826,6 +826,7 @@ pub fn rust_model_in_parts(tape: &Tape, type_name: &str, part_size: usize) -> To
                     CheckKind::Assert => quote!(::hydro::model::CheckKind::Assertion),
                     CheckKind::Min(_) => quote!(::hydro::model::CheckKind::Min),
                     CheckKind::Max(_) => quote!(::hydro::model::CheckKind::Max),
+                    CheckKind::Initial(_) => quote!(::hydro::model::CheckKind::Initial),
                 };
                 let loc = &c.location;
                 let po = c.parameters_only;

@@ -321,6 +321,9 @@ pub enum CheckKind {
     Min(VarId),
     /// The `max` attribute of the variable.
     Max(VarId),
+    /// The `fixed` start value of the variable, which index reduction made
+    /// redundant: it must agree with the constraint at initialization.
+    Initial(VarId),
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -397,6 +400,9 @@ pub struct FlatModel {
     pub reinits: Vec<Reinit>,
     /// The `terminate(message)` of when-equations.
     pub terminates: Vec<Terminate>,
+    /// What index reduction did to the model (set by the analysis, which
+    /// rewrites the model it reduces; `None` for a model of index 1).
+    pub index_reduction: Option<crate::analysis::IndexReduction>,
 }
 
 /// `reinit(state, value)` in a when-equation, acting where `condition`

@@ -7,9 +7,9 @@ use hydro_dsl::library::Library;
 use hydro_dsl::{analysis, codegen, flatten, ir};
 
 fn tape_of(lib: &Library, model: &str) -> ir::Tape {
-    let flat = flatten::flatten(lib, model)
+    let mut flat = flatten::flatten(lib, model)
         .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
-    let sorted = analysis::analyse(&flat)
+    let sorted = analysis::analyse(&mut flat)
         .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
     ir::lower(&flat, &sorted).unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)))
 }
@@ -35,8 +35,8 @@ fn generated_code_of_small_models() {
 fn fig16_compiles_to_an_explicit_ode_with_the_spec_events() {
     let mut lib = Library::new();
     lib.load(&Library::builtin_dir());
-    let flat = flatten::flatten(&lib, "Fig16").expect("flattens");
-    let sorted = analysis::analyse(&flat).expect("sorts");
+    let mut flat = flatten::flatten(&lib, "Fig16").expect("flattens");
+    let sorted = analysis::analyse(&mut flat).expect("sorts");
     // Counted by hand on the flat model: 14 connection equations between two
     // variables (3 + 4 equal pressures at the supply and tank nodes, 2 x 2 at
     // the cylinder lines, 3 signals) and 13 inside components (port flows
@@ -74,9 +74,9 @@ fn bad_initialisation_is_refused_with_its_place() {
         lib.load(&Library::builtin_dir());
         let text = std::fs::read_to_string(path).expect("readable");
         lib.load_text("lower_errors/test.hyd", &text);
-        let flat = flatten::flatten(&lib, "Test")
+        let mut flat = flatten::flatten(&lib, "Test")
             .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
-        let sorted = analysis::analyse(&flat)
+        let sorted = analysis::analyse(&mut flat)
             .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
         let d = ir::lower(&flat, &sorted).expect_err("must be refused");
         insta::assert_snapshot!(render_all(&d, &lib.sources, false));

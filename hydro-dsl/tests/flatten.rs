@@ -160,14 +160,49 @@ fn every_model_of_the_library_flattens_balanced() {
 fn structural_errors_name_equations_and_variables() {
     insta::glob!("data/analysis_errors/*.hyd", |path| {
         let lib = library_with(Some(path));
-        let flat = flatten(&lib, "Test")
+        let mut flat = flatten(&lib, "Test")
             .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
-        let diags = hydro_dsl::analysis::analyse(&flat).expect_err("must be rejected");
+        let diags = hydro_dsl::analysis::analyse(&mut flat).expect_err("must be rejected");
         let shorts: Vec<String> = diags.iter().map(|d| d.short(&lib.sources)).collect();
         insta::assert_snapshot!(format!(
             "{}\n\n{}",
             shorts.join("\n"),
             render_all(&diags, &lib.sources, false)
+        ));
+    });
+}
+
+/// Index reduction as data: each model of `data/index_reduction/` is
+/// reduced to index 1; the snapshot holds what was differentiated, the
+/// states and dummy derivatives chosen, and the rewritten flat model, which
+/// the analysis must then sort.
+#[test]
+fn index_reduction_rewrites_higher_index_models() {
+    insta::glob!("data/index_reduction/*.hyd", |path| {
+        let lib = library_with(Some(path));
+        let mut flat = flatten(&lib, "Test")
+            .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
+        let sorted = hydro_dsl::analysis::analyse(&mut flat)
+            .unwrap_or_else(|d| panic!("{}", render_all(&d, &lib.sources, false)));
+        let r = flat
+            .index_reduction
+            .clone()
+            .expect("the model is of higher index");
+        let states: Vec<&str> = sorted
+            .states
+            .iter()
+            .map(|&v| flat.vars[v].name.as_str())
+            .collect();
+        insta::assert_snapshot!(format!(
+            "differentiated: {:?}\n{}\nstates: {}\ndummy derivatives: {}\ndropped starts: {}\nsorted states: {}\nwarnings:\n{}\n{}",
+            r.differentiated,
+            r.equations.join("\n"),
+            r.states.join(", "),
+            r.dummies.join(", "),
+            r.dropped_starts.join(", "),
+            states.join(", "),
+            render_all(&flat.warnings, &lib.sources, false),
+            flat.to_text(None)
         ));
     });
 }

@@ -60,8 +60,8 @@ impl InterpretedModel {
         model: &str,
         options: &flatten::Options,
     ) -> Result<(InterpretedModel, FlatModel), Vec<Diagnostic>> {
-        let flat = flatten::flatten_with(lib, model, options)?;
-        let sorted = analysis::analyse(&flat)?;
+        let mut flat = flatten::flatten_with(lib, model, options)?;
+        let sorted = analysis::analyse(&mut flat)?;
         let tape = ir::lower(&flat, &sorted)?;
         Ok((InterpretedModel::new(tape), flat))
     }
@@ -307,6 +307,7 @@ impl Model for InterpretedModel {
                 flat::CheckKind::Assert => CheckKind::Assertion,
                 flat::CheckKind::Min(_) => CheckKind::Min,
                 flat::CheckKind::Max(_) => CheckKind::Max,
+                flat::CheckKind::Initial(_) => CheckKind::Initial,
             },
             location: &c.location,
             parameters_only: c.parameters_only,

@@ -180,6 +180,9 @@ pub enum CheckKind {
     Min,
     /// the `max` attribute of a variable or parameter
     Max,
+    /// a `fixed` start value that index reduction made redundant: checked
+    /// at initialization only, against the value the constraint gives
+    Initial,
 }
 
 /// The static facts of a check.

@@ -199,8 +199,8 @@ fn generate(
     if !lib.diagnostics.is_empty() {
         return Err(report(&lib, &lib.diagnostics));
     }
-    let flat = flatten::flatten(&lib, model).map_err(|d| report(&lib, &d))?;
-    let sorted = analysis::analyse(&flat).map_err(|d| report(&lib, &d))?;
+    let mut flat = flatten::flatten(&lib, model).map_err(|d| report(&lib, &d))?;
+    let sorted = analysis::analyse(&mut flat).map_err(|d| report(&lib, &d))?;
     let tape = ir::lower(&flat, &sorted).map_err(|d| report(&lib, &d))?;
     // Every .hyd file of the user's libraries and the user file, for
     // rebuilds. (The built-in library is embedded in hydro-dsl: a change to

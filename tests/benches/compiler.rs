@@ -196,7 +196,7 @@ fn main() {
             None => 0.0,
         };
         let (t_flat, flat) = best(3, || flatten::flatten(&lib2, name));
-        let flat = match flat {
+        let mut flat = match flat {
             Ok(f) => f,
             Err(d) => {
                 eprintln!(
@@ -206,7 +206,7 @@ fn main() {
                 return;
             }
         };
-        let (t_sort, sorted) = best(3, || analysis::analyse(&flat));
+        let (t_sort, sorted) = best(3, || analysis::analyse(&mut flat));
         let Ok(sorted) = sorted else { return };
         let (t_lower, tape) = best(3, || ir::lower(&flat, &sorted));
         let Ok(tape) = tape else { return };

@@ -10,7 +10,11 @@
 //! A structurally singular or higher-index system is rejected with the
 //! equations and variables involved named.
 
+mod index;
+
 use std::collections::HashMap;
+
+pub use index::IndexReduction;
 
 use crate::ast::{BinOp, UnOp};
 use crate::diagnostic::Diagnostic;
@@ -193,7 +197,15 @@ fn substitute(e: &Expr, f: &dyn Fn(VarId) -> Option<(VarId, bool)>) -> Expr {
 }
 
 /// Sort and solve the equations of `m`.
-pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
+pub fn analyse(m: &mut FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
+    {
+        let (_, _, discrete_eq) = discrete_update(m)?;
+        let continuous: Vec<bool> = discrete_eq.iter().map(|d| !d).collect();
+        if let Some(r) = index::reduce(m, &continuous)? {
+            m.index_reduction = Some(r);
+        }
+    }
+    let m: &FlatModel = m;
     let mut states: Vec<VarId> = Vec::new();
     for e in &m.equations {
         for x in [&e.lhs, &e.rhs] {
@@ -322,15 +334,28 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
                 continue;
             }
         }
-        let us: Vec<Unknown> = block
+        let torn = tear_derivatives(&block, &eqs, &|e| var_of[e].map(|c| unknowns[c]));
+        let rest: Vec<usize> = block
+            .iter()
+            .copied()
+            .filter(|e| !torn.iter().any(|t| t.0 == *e))
+            .collect();
+        let us: Vec<Unknown> = rest
             .iter()
             .filter_map(|&e| var_of[e].map(|c| unknowns[c]))
             .collect();
         algebraic.extend(us.iter().copied());
+        for (e, target, value) in torn {
+            steps.push(Step::Assign {
+                target,
+                value,
+                equation: eqs[e].0,
+            });
+        }
         steps.push(Step::Residual {
             unknowns: us,
-            equations: block.iter().map(|&e| eqs[e].0).collect(),
-            residuals: block
+            equations: rest.iter().map(|&e| eqs[e].0).collect(),
+            residuals: rest
                 .iter()
                 .map(|&e| (eqs[e].1.clone(), eqs[e].2.clone()))
                 .collect(),
@@ -357,6 +382,58 @@ pub fn analyse(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
         discrete,
         discrete_steps,
     })
+}
+
+/// Tearing of the derivatives out of an algebraic loop: a derivative
+/// `der(x)` of the block whose matched equation is linear in it with a
+/// coefficient free of the block's unknowns (`C·der(u) = i(y)`) is computed
+/// from the loop's other unknowns by an assignment before the residuals,
+/// instead of being an unknown of the loop itself. A derivative as an
+/// algebraic unknown would take part in the integrator's error test,
+/// where it behaves as a variable of higher index (the derivative of a
+/// fast transient): the transistor amplifier of the Bari test set fails
+/// the error test at `h ≈ 1e-11` so. The torn assignments are ordered so
+/// that each reads only the loop's unknowns and the ones before it; a
+/// derivative in a cycle of them stays in the loop. Returns (block
+/// equation, derivative, value) in evaluation order.
+fn tear_derivatives(
+    block: &[usize],
+    eqs: &[(usize, Expr, Expr)],
+    matched: &dyn Fn(usize) -> Option<Unknown>,
+) -> Vec<(usize, Unknown, Expr)> {
+    let block_unknowns: Vec<Unknown> = block.iter().filter_map(|&e| matched(e)).collect();
+    let reads_block = |x: &Expr| count_where(x, &|s| block_unknowns.iter().any(|&u| is(u, s))) > 0;
+    let mut candidates: Vec<(usize, Unknown, Expr)> = Vec::new();
+    for &e in block {
+        let Some(u @ Unknown::Der(_)) = matched(e) else {
+            continue;
+        };
+        let (_, l, r) = &eqs[e];
+        let (Some((al, _)), Some((ar, _))) = (affine(l, u), affine(r, u)) else {
+            continue;
+        };
+        match sub(al, ar) {
+            Some(a) if !reads_block(&a) && constant_value(&a) != Some(0.0) => {}
+            _ => continue,
+        }
+        if let Some(value) = solve_for(l, r, u) {
+            candidates.push((e, u, value));
+        }
+    }
+    // order: a candidate whose value reads no candidate not yet placed
+    let mut placed: Vec<(usize, Unknown, Expr)> = Vec::new();
+    loop {
+        let ready = candidates.iter().position(|(_, u, value)| {
+            !candidates
+                .iter()
+                .any(|(_, w, _)| w != u && count(*w, value) > 0)
+        });
+        match ready {
+            Some(k) => placed.push(candidates.remove(k)),
+            None => break,
+        }
+    }
+    placed
 }
 
 /// The discrete variables, their update in order, and which flat

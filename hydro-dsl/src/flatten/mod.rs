@@ -286,6 +286,7 @@ impl<'a> Flattener<'a> {
             warnings: Vec::new(),
             reinits: std::mem::take(&mut self.reinits),
             terminates: std::mem::take(&mut self.terminates),
+            index_reduction: None,
         }
     }
 

@@ -750,7 +750,9 @@ fn lower_checks(l: &mut Lower<'_>, m: &FlatModel) -> Result<Vec<Check>, Vec<Diag
             }
         }
         let variable = match a.kind {
-            CheckKind::Min(v) | CheckKind::Max(v) => Some(m.vars[v].name.clone()),
+            CheckKind::Min(v) | CheckKind::Max(v) | CheckKind::Initial(v) => {
+                Some(m.vars[v].name.clone())
+            }
             CheckKind::Assert => None,
         };
         out.push(Check {

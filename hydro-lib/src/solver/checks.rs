@@ -5,12 +5,16 @@
 use super::driver::Observer;
 use super::stepper::Stepper;
 use super::SolverError;
-use crate::model::{CheckLevel, Model};
+use crate::model::{CheckKind, CheckLevel, Model};
 
 /// The checks of a model (assertions, ranges) as the run evaluates them.
 pub(super) struct Checks {
     holds: Vec<bool>,
     warned: Vec<bool>,
+    /// the checks of initialization only ([`CheckKind::Initial`])
+    initial: Vec<bool>,
+    /// initialization is over: those checks are no longer evaluated
+    started: bool,
 }
 
 impl Checks {
@@ -19,7 +23,17 @@ impl Checks {
         Self {
             holds: vec![true; n],
             warned: vec![false; n],
+            initial: (0..n)
+                .map(|i| model.check_info(i).kind == CheckKind::Initial)
+                .collect(),
+            started: false,
         }
+    }
+
+    /// Initialization is over: the checks of initialization only are
+    /// not evaluated from now on.
+    pub(super) fn start(&mut self) {
+        self.started = true;
     }
 
     /// Evaluate the checks at `(t, y)` (only those of parameters when
@@ -42,7 +56,7 @@ impl Checks {
         let (x, z) = y.split_at(model.n_states());
         model.checks(t, x, z, modes, &mut self.holds);
         for i in 0..self.holds.len() {
-            if self.holds[i] {
+            if self.holds[i] || (self.started && self.initial[i]) {
                 continue;
             }
             let info = model.check_info(i);
@@ -105,7 +119,7 @@ impl Checks {
             model.checks(t_new, x, z, modes, &mut self.holds);
         }
         let failed: Vec<usize> = (0..self.holds.len())
-            .filter(|&i| !self.holds[i])
+            .filter(|&i| !self.holds[i] && !self.initial[i])
             .filter(|&i| model.check_info(i).level == CheckLevel::Error || !self.warned[i])
             .collect();
         if failed.is_empty() {

@@ -476,5 +476,6 @@ fn start<M: Model, O: Observer>(
     if let Err(e) = checks.run(model, t0, 0.0, &y, &modes, false, observer) {
         return Err(Start::Failed(e, y, modes));
     }
+    checks.start();
     Ok((y, modes, stop))
 }

@@ -283,7 +283,7 @@ pub enum SolverError {
         variable: String,
     },
     /// An assertion of the model (or the range of a parameter) failed.
-    #[error("assertion failed at t = {t}: {message} ({location})")]
+    #[error("assertion failed at t = {t}: {message}{}", in_parentheses(location))]
     Assertion {
         /// time
         t: f64,
@@ -347,4 +347,13 @@ pub fn wrms(v: &[f64], w: &[f64]) -> f64 {
         s += q * q;
     }
     (s / v.len() as f64).sqrt()
+}
+
+/// ` (text)`, or nothing for an empty text.
+fn in_parentheses(text: &str) -> String {
+    if text.is_empty() {
+        String::new()
+    } else {
+        format!(" ({text})")
+    }
 }

@@ -405,6 +405,26 @@ fn check_model(path: &std::path::Path, name: &str, dirs: &[PathBuf], color: bool
                 .collect()
         )
     ));
+    if let Some(r) = &flat.index_reduction {
+        t.push_str(&format!(
+            "  index reduction: {} equation(s) differentiated (Pantelides), states chosen by dummy derivatives\n",
+            r.differentiated.len()
+        ));
+        for line in &r.equations {
+            t.push_str(&format!("    {line}\n"));
+        }
+        t.push_str(&format!("    states: {}\n", r.states.join(", ")));
+        t.push_str(&format!(
+            "    dummy derivatives: {}\n",
+            r.dummies.join(", ")
+        ));
+        if !r.dropped_starts.is_empty() {
+            t.push_str(&format!(
+                "    fixed start values the constraints determine (checked at initialization): {}\n",
+                r.dropped_starts.join(", ")
+            ));
+        }
+    }
     let init = model.initial_unknowns();
     if !init.is_empty() {
         t.push_str(&format!(

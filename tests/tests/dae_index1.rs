@@ -1,0 +1,165 @@
+//! Index-1 DAEs with the default method at rtol 1e-4, 1e-6 and 1e-8
+//! (`tests/idioms/dae.hyd`): an orifice chain whose algebraic unknowns move
+//! from rest at t0 (against an RK4 integration of the equivalent scalar
+//! ODE), and the transistor amplifier of the Test Set for IVP Solvers
+//! (against its published reference solution, with the test set's
+//! mixed-digits measure `mescd` and a per-component `scd`), through both
+//! backends.
+
+use std::path::PathBuf;
+
+use hydro::interpreted::InterpretedModel;
+use hydro::{Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance, Trajectory};
+use hydro_dsl::diagnostic::render_all;
+use hydro_dsl::library::Library;
+
+hydro::hydro_model!(NativeAmplifier = Dae.TransistorAmplifier from "idioms/dae.hyd");
+
+fn interpreted(model: &str) -> InterpretedModel {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("idioms/dae.hyd");
+    let lib = Library::for_file_on(&path, "dae.hyd", &[]);
+    match InterpretedModel::compile(&lib, model) {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    }
+}
+
+fn run<M: Model>(m: &M, t_end: f64, dt: f64, rtol: f64, atol: f64) -> Trajectory {
+    let opts = SimulationOptions {
+        t0: 0.0,
+        t_end,
+        output: OutputTimes::Every(dt),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(rtol),
+            atol: Tolerance::Scalar(atol),
+            ..SolverOptions::default()
+        },
+    };
+    match hydro::simulate(m, &opts) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("the run fails at rtol {rtol}: {e}"),
+    }
+}
+
+fn col(t: &Trajectory, name: &str) -> Vec<f64> {
+    t.column(name).unwrap_or_else(|| panic!("no column {name}"))
+}
+
+/// The chain reduced by hand: two equal orifices in series share the drop.
+fn chain_reference(times: &[f64]) -> Vec<f64> {
+    let (cd, a, rho, dp_tr, b, v) = (0.7f64, 1e-5, 870.0, 1e4, 1.2e9, 1e-3);
+    let k = cd * a * (2.0f64 / rho).sqrt();
+    let reg = |x: f64| x / (x * x + dp_tr * dp_tr).powf(0.25);
+    let ps = |t: f64| 10e6 * (t / 0.1).min(1.0);
+    let f = |t: f64, p: f64| b / v * (k * reg((ps(t) - p) / 2.0) - k * reg(p));
+    // the ramp's kink at 0.1 is a step boundary: h divides 0.1
+    let h = 1e-6;
+    let (mut t, mut p) = (0.0f64, 0.0f64);
+    let mut out = Vec::new();
+    for &tq in times {
+        while t < tq - 0.5 * h {
+            let k1 = f(t, p);
+            let k2 = f(t + 0.5 * h, p + 0.5 * h * k1);
+            let k3 = f(t + 0.5 * h, p + 0.5 * h * k2);
+            let k4 = f(t + h, p + h * k3);
+            p += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            t += h;
+        }
+        out.push(p);
+    }
+    out
+}
+
+#[test]
+fn an_orifice_chain_from_rest_runs_with_the_default_method() {
+    let m = interpreted("Dae.OrificeChain");
+    assert!(m.n_algebraic() > 0, "the chain is a DAE");
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        let traj = run(&m, 0.2, 0.01, rtol, 1e-6 * rtol * 1e7);
+        let times = traj.t.clone();
+        let p_ref = chain_reference(&times);
+        let p = col(&traj, "vol.p");
+        let (dp1, dp2) = (col(&traj, "o1.dp"), col(&traj, "o2.dp"));
+        let ps = col(&traj, "src.port.p");
+        for i in 0..times.len() {
+            let err = (p[i] - p_ref[i]).abs() / 1e7;
+            assert!(
+                err < 30.0 * rtol,
+                "rtol {rtol}, t = {}: p = {} against {} (error {err:.2e} of the range)",
+                times[i],
+                p[i],
+                p_ref[i]
+            );
+            // the drop shared between the two equal orifices, and summed
+            assert!((dp1[i] - dp2[i]).abs() <= 1e-6 * 1e7, "t = {}", times[i]);
+            assert!((dp1[i] + dp2[i] - (ps[i] - p[i])).abs() <= 1e-6 * 1e7);
+        }
+    }
+}
+
+/// The reference solution of transamp at t = 0.2 (Test Set for IVP
+/// Solvers, release 2.4, `transamp.f`, subroutine `solut`: PSIDE at
+/// rtol = atol = 1e-14 on a Cray C90).
+const TRANSAMP_REFERENCE: [f64; 8] = [
+    -0.5562145012262709e-2,
+    0.3006522471903042e1,
+    0.2849958788608128e1,
+    0.2926422536206241e1,
+    0.2704617865010554e1,
+    0.2761837778393145e1,
+    0.4770927631616772e1,
+    0.1236995868091548e1,
+];
+
+/// The test set's measures: `scd` per component, the minimum number of
+/// correct significant digits `-log10(|y - ref| / |ref|)`, and `mescd`, the
+/// mixed measure `-log10(max |y - ref| / (atol/rtol + |ref|))` with
+/// `atol/rtol = 1` as the test set runs it (`mescd` alone lets a component
+/// near zero pass with no correct digit; the small `y1` is why `scd` is
+/// checked too).
+fn digits(y: &[f64]) -> (Vec<f64>, f64) {
+    let scd = y
+        .iter()
+        .zip(TRANSAMP_REFERENCE)
+        .map(|(v, r)| -((v - r).abs() / r.abs()).log10())
+        .collect();
+    let worst = y
+        .iter()
+        .zip(TRANSAMP_REFERENCE)
+        .map(|(v, r)| (v - r).abs() / (1.0 + r.abs()))
+        .fold(0.0f64, f64::max);
+    (scd, -worst.log10())
+}
+
+fn final_values(t: &Trajectory) -> Vec<f64> {
+    (1..=8)
+        .map(|i| t.last(&format!("y{i}")).unwrap_or(f64::NAN))
+        .collect()
+}
+
+#[test]
+fn the_transistor_amplifier_matches_the_bari_reference_with_the_default_method() {
+    let interp = interpreted("Dae.TransistorAmplifier");
+    let native = NativeAmplifier::default();
+    assert!(native.n_algebraic() > 0);
+    // digits each tolerance must reach (mescd, and scd of every component)
+    for (rtol, mescd_min, scd_min) in [(1e-4, 3.5, 2.5), (1e-6, 5.5, 4.5), (1e-8, 7.0, 6.0)] {
+        let a = run(&native, 0.2, 0.01, rtol, rtol);
+        let b = run(&interp, 0.2, 0.01, rtol, rtol);
+        let (ya, yb) = (final_values(&a), final_values(&b));
+        for (p, q) in ya.iter().zip(&yb) {
+            assert!(
+                (p - q).abs() <= 1e-12 * (1.0 + p.abs()),
+                "backends: {p} vs {q}"
+            );
+        }
+        let (scd, mescd) = digits(&ya);
+        assert!(
+            mescd >= mescd_min,
+            "rtol {rtol}: mescd {mescd:.2}, y = {ya:?}"
+        );
+        for (i, s) in scd.iter().enumerate() {
+            assert!(*s >= scd_min, "rtol {rtol}: y{} has {s:.2} digits", i + 1);
+        }
+    }
+}

@@ -1,0 +1,222 @@
+//! Index reduction (Pantelides, dummy derivatives) on the models of
+//! `tests/idioms/dae.hyd`, with the default method at rtol 1e-4, 1e-6 and
+//! 1e-8, through both backends, each against an independent formulation:
+//! the closed form of two rigidly joined masses, the pendulum's angle ODE
+//! (RK4 in the reduced coordinate), and a cylinder with its load lumped
+//! into its mass (the hand-reduced model). Contradicting start values
+//! are an error that names them.
+
+use std::path::PathBuf;
+
+use hydro::interpreted::InterpretedModel;
+use hydro::{Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance, Trajectory};
+use hydro_dsl::diagnostic::render_all;
+use hydro_dsl::library::Library;
+
+hydro::hydro_model!(NativeRigidMasses = Dae.RigidMasses from "idioms/dae.hyd");
+hydro::hydro_model!(NativePendulum = Dae.Pendulum from "idioms/dae.hyd");
+hydro::hydro_model!(NativeLoadOnRod = Dae.LoadOnRod from "idioms/dae.hyd");
+
+fn library() -> Library {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("idioms/dae.hyd");
+    Library::for_file_on(&path, "dae.hyd", &[])
+}
+
+fn interpreted(model: &str) -> InterpretedModel {
+    let lib = library();
+    match InterpretedModel::compile(&lib, model) {
+        Ok((m, _)) => m,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    }
+}
+
+fn options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> SimulationOptions {
+    SimulationOptions {
+        t0: 0.0,
+        t_end,
+        output: OutputTimes::Every(dt),
+        solver: SolverOptions {
+            rtol: Tolerance::Scalar(rtol),
+            atol: Tolerance::Scalar(atol),
+            ..SolverOptions::default()
+        },
+    }
+}
+
+fn run<M: Model>(m: &M, opts: &SimulationOptions) -> Trajectory {
+    match hydro::simulate(m, opts) {
+        Ok(t) => t,
+        Err((e, _)) => panic!("the run fails: {e}"),
+    }
+}
+
+/// Both backends, which must agree to 1e-12 on every output.
+fn both<N: Model>(native: &N, model: &str, opts: &SimulationOptions) -> Trajectory {
+    let a = run(native, opts);
+    let b = run(&interpreted(model), opts);
+    assert_eq!(a.names, b.names, "{model}");
+    assert_eq!(a.values.len(), b.values.len(), "{model}");
+    for (k, (p, q)) in a.values.iter().zip(&b.values).enumerate() {
+        let name = &a.names[k % a.names.len()];
+        assert!(
+            (p - q).abs() <= 1e-12 * (1.0 + p.abs().max(q.abs())),
+            "{model}: `{name}` {p} (native) vs {q} (interpreted)"
+        );
+    }
+    a
+}
+
+fn col(t: &Trajectory, name: &str) -> Vec<f64> {
+    t.column(name).unwrap_or_else(|| panic!("no column {name}"))
+}
+
+const TOLERANCES: [f64; 3] = [1e-4, 1e-6, 1e-8];
+
+#[test]
+fn rigidly_joined_masses_fall_as_one_body() {
+    let native = NativeRigidMasses::default();
+    assert_eq!(native.n_states(), 2, "one body: position and velocity");
+    let (g, acc) = (9.81, (4.0 - 4.0 * 9.81) / 4.0);
+    for rtol in TOLERANCES {
+        let t = both(&native, "Dae.RigidMasses", &options(1.0, 0.1, rtol, rtol));
+        let (sa, sb, va) = (col(&t, "a.s"), col(&t, "b.s"), col(&t, "a.v"));
+        let f = col(&t, "a.flange_b.f");
+        for (i, &ti) in t.t.iter().enumerate() {
+            let s = 1.0 + 0.5 * acc * ti * ti;
+            assert!(
+                (sa[i] - s).abs() < 1e-9 + 10.0 * rtol,
+                "t = {ti}: a.s = {}",
+                sa[i]
+            );
+            assert!((sb[i] - sa[i]).abs() < 1e-12, "the joint holds");
+            assert!((va[i] - acc * ti).abs() < 1e-9 + 10.0 * rtol);
+            // the joint force accelerates the lighter mass against gravity
+            assert!(
+                (f[i] - 1.0 * (acc + g)).abs() < 1e-6,
+                "t = {ti}: f = {}",
+                f[i]
+            );
+        }
+    }
+}
+
+/// The pendulum in its reduced coordinate: theta'' = -(g/L) sin(theta)
+/// from theta(0) = asin(0.5), theta'(0) = 0, by RK4.
+fn pendulum_angle(times: &[f64]) -> Vec<f64> {
+    let (g, l) = (9.81f64, 1.0f64);
+    let f = |th: f64, om: f64| (om, -(g / l) * th.sin());
+    let h = 1e-5;
+    let (mut t, mut th, mut om) = (0.0f64, 0.5f64.asin(), 0.0f64);
+    let mut out = Vec::new();
+    for &tq in times {
+        while t < tq - 0.5 * h {
+            let k1 = f(th, om);
+            let k2 = f(th + 0.5 * h * k1.0, om + 0.5 * h * k1.1);
+            let k3 = f(th + 0.5 * h * k2.0, om + 0.5 * h * k2.1);
+            let k4 = f(th + h * k3.0, om + h * k3.1);
+            th += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            om += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+            t += h;
+        }
+        out.push(th);
+    }
+    out
+}
+
+#[test]
+fn the_cartesian_pendulum_follows_its_angle_equation() {
+    let native = NativePendulum::default();
+    // stateSelect = prefer on x and vx: the chosen states
+    let states: Vec<&str> = (0..native.n_states())
+        .map(|i| native.state_name(i))
+        .collect();
+    assert_eq!(states, ["x", "vx"]);
+    for rtol in TOLERANCES {
+        let t = both(&native, "Dae.Pendulum", &options(2.0, 0.05, rtol, rtol));
+        let theta = pendulum_angle(&t.t);
+        let (x, y) = (col(&t, "x"), col(&t, "y"));
+        let (vx, vy) = (col(&t, "vx"), col(&t, "vy"));
+        let e0 = 9.81 * y[0];
+        for i in 0..t.len() {
+            let err = (x[i] - theta[i].sin())
+                .abs()
+                .max((y[i] + theta[i].cos()).abs());
+            assert!(
+                err < 200.0 * rtol,
+                "rtol {rtol}, t = {}: error {err:.2e}",
+                t.t[i]
+            );
+            // on the circle, at the velocity level too (to the corrector's
+            // tolerance on the algebraic unknowns), and energy kept
+            assert!((x[i] * x[i] + y[i] * y[i] - 1.0).abs() < rtol);
+            assert!((x[i] * vx[i] + y[i] * vy[i]).abs() < 10.0 * rtol);
+            let e = 0.5 * (vx[i] * vx[i] + vy[i] * vy[i]) + 9.81 * y[i];
+            assert!(
+                (e - e0).abs() < 1e3 * rtol,
+                "t = {}: energy drift {}",
+                t.t[i],
+                e - e0
+            );
+        }
+    }
+}
+
+#[test]
+fn a_load_on_the_rod_moves_as_the_lumped_mass() {
+    let native = NativeLoadOnRod::default();
+    let lumped = interpreted("Dae.LumpedLoad");
+    for rtol in TOLERANCES {
+        let opts = options(1.0, 0.01, rtol, 1e-3 * rtol);
+        let t = both(&native, "Dae.LoadOnRod", &opts);
+        let r = run(&lumped, &opts);
+        let (x, p) = (col(&t, "cyl.x"), col(&t, "cyl.p"));
+        let (s, v) = (col(&t, "load.s"), col(&t, "load.v"));
+        let (xr, pr, vr) = (col(&r, "cyl.x"), col(&r, "cyl.p"), col(&r, "cyl.v"));
+        let x_range = xr.iter().cloned().fold(0.0f64, f64::max);
+        assert!(x_range > 0.05, "the load is lifted ({x_range} m)");
+        for i in 0..t.len() {
+            assert!((x[i] - s[i]).abs() < 1e-12, "the rod carries the load");
+            let ex = (x[i] - xr[i]).abs() / x_range;
+            let ep = (p[i] - pr[i]).abs() / 20e6;
+            assert!(
+                ex < 50.0 * rtol && ep < 50.0 * rtol,
+                "rtol {rtol}, t = {}: x error {ex:.2e}, p error {ep:.2e} of the range",
+                t.t[i]
+            );
+            assert!((v[i] - vr[i]).abs() / x_range < 500.0 * rtol);
+        }
+    }
+}
+
+#[test]
+fn contradicting_start_values_are_an_error_naming_both() {
+    let lib = library();
+    let text = "model Contradiction\n  Dae.RigidMasses m(b(s_start = 2));\nend Contradiction;\n";
+    let mut lib = lib;
+    lib.load_text("contradiction.hyd", text);
+    let (m, flat) = match InterpretedModel::compile(&lib, "Contradiction") {
+        Ok(x) => x,
+        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
+    };
+    let dropped = flat
+        .index_reduction
+        .as_ref()
+        .map(|r| r.dropped_starts.clone());
+    assert_eq!(
+        dropped,
+        Some(vec!["m.a.s".to_string(), "m.a.v".to_string()])
+    );
+    assert!(
+        flat.warnings.iter().any(|w| w.message.contains("`m.a.s`")),
+        "the dropped start is a warning"
+    );
+    match hydro::simulate(&m, &options(1.0, 0.1, 1e-6, 1e-6)) {
+        Ok(_) => panic!("contradicting starts must not run"),
+        Err((e, _)) => {
+            let msg = e.to_string();
+            assert!(msg.contains("`m.a.s`, 1,"), "{msg}");
+            assert!(msg.contains("the value 2"), "{msg}");
+            assert!(msg.contains("m.b.s"), "{msg}");
+        }
+    }
+}
