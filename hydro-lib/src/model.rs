@@ -886,8 +886,9 @@ pub fn unknown_name<M: Model + ?Sized>(model: &M, k: usize) -> &str {
 
 /// Check an analytic Jacobian against central finite differences of
 /// [`Model::eval`]; returns the largest relative deviation
-/// `|J - J_fd| / (|J_fd| + scale)` over all entries, where `scale` is the
-/// largest `|J_fd|` in the row times `1e-6`. Not a hot call (allocates).
+/// `|J - J_fd| / (|J_fd| + scale + noise)` over all entries, where `scale`
+/// is the largest `|J_fd|` in the row times `1e-6` and `noise` the roundoff
+/// of the difference quotient. Not a hot call (allocates).
 /// Returns `None` if the model has no dense Jacobian.
 pub fn jacobian_fd_deviation<M: Model + ?Sized>(
     model: &M,
@@ -907,6 +908,15 @@ pub fn jacobian_fd_deviation<M: Model + ?Sized>(
     let mut fp = vec![0.0; nn];
     let mut fm = vec![0.0; nn];
     let mut fd = vec![0.0; nn * nn];
+    // the roundoff of each difference quotient, 1e3·eps·|terms of f_i|/h
+    // (the terms estimated as |f_i| + Σ_k |J_ik·y_k|: a residual near 0 is
+    // a difference of large terms): an entry smaller than it is beyond
+    // what the differences can resolve (a force balance of 5e4 N against
+    // an angle of 2e-4 rad, stepped by 2e-10)
+    let mut noise = vec![0.0; nn * nn];
+    let terms: Vec<f64> = (0..nn)
+        .map(|i| (0..nn).map(|k| (jac[i + k * nn] * y[k]).abs()).sum::<f64>())
+        .collect();
     for j in 0..nn {
         let yj = y[j];
         let h = 1e-6 * yj.abs().max(1e-6);
@@ -925,6 +935,8 @@ pub fn jacobian_fd_deviation<M: Model + ?Sized>(
         y[j] = yj;
         for i in 0..nn {
             fd[i + j * nn] = (fp[i] - fm[i]) / (2.0 * h);
+            let size = fp[i].abs().max(fm[i].abs()) + terms[i];
+            noise[i + j * nn] = 1e3 * f64::EPSILON * size / h;
         }
     }
     let mut worst: f64 = 0.0;
@@ -933,7 +945,7 @@ pub fn jacobian_fd_deviation<M: Model + ?Sized>(
         for j in 0..nn {
             let a = jac[i + j * nn];
             let b = fd[i + j * nn];
-            let dev = (a - b).abs() / (b.abs() + row_scale + 1e-300);
+            let dev = (a - b).abs() / (b.abs() + row_scale + noise[i + j * nn] + 1e-300);
             worst = worst.max(dev);
         }
     }

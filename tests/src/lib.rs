@@ -1,7 +1,9 @@
 //! Cross-crate tests live in tests/tests/; this library holds the test
 //! problems shared by tests and benches.
 
+pub mod harness;
 pub mod lifting_spec;
+pub mod platform_spec;
 pub mod problems;
 
 use hydro::{SimulationOptions, SolverOptions, Tolerance};

@@ -6,44 +6,10 @@
 //! mixed-digits measure `mescd` and a per-component `scd`), through both
 //! backends.
 
-use std::path::PathBuf;
-
-use hydro::interpreted::InterpretedModel;
-use hydro::{Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance, Trajectory};
-use hydro_dsl::diagnostic::render_all;
-use hydro_dsl::library::Library;
+use hydro::{Model, Trajectory};
+use hydro_tests::harness::{both, col, idiom, options, run};
 
 hydro::hydro_model!(NativeAmplifier = Dae.TransistorAmplifier from "idioms/dae.hyd");
-
-fn interpreted(model: &str) -> InterpretedModel {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("idioms/dae.hyd");
-    let lib = Library::for_file_on(&path, "dae.hyd", &[]);
-    match InterpretedModel::compile(&lib, model) {
-        Ok((m, _)) => m,
-        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
-    }
-}
-
-fn run<M: Model>(m: &M, t_end: f64, dt: f64, rtol: f64, atol: f64) -> Trajectory {
-    let opts = SimulationOptions {
-        t0: 0.0,
-        t_end,
-        output: OutputTimes::Every(dt),
-        solver: SolverOptions {
-            rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Scalar(atol),
-            ..SolverOptions::default()
-        },
-    };
-    match hydro::simulate(m, &opts) {
-        Ok(t) => t,
-        Err((e, _)) => panic!("the run fails at rtol {rtol}: {e}"),
-    }
-}
-
-fn col(t: &Trajectory, name: &str) -> Vec<f64> {
-    t.column(name).unwrap_or_else(|| panic!("no column {name}"))
-}
 
 /// The chain reduced by hand: two equal orifices in series share the drop.
 fn chain_reference(times: &[f64]) -> Vec<f64> {
@@ -72,10 +38,10 @@ fn chain_reference(times: &[f64]) -> Vec<f64> {
 
 #[test]
 fn an_orifice_chain_from_rest_runs_with_the_default_method() {
-    let m = interpreted("Dae.OrificeChain");
+    let m = idiom("dae.hyd", "Dae.OrificeChain");
     assert!(m.n_algebraic() > 0, "the chain is a DAE");
     for rtol in [1e-4, 1e-6, 1e-8] {
-        let traj = run(&m, 0.2, 0.01, rtol, 1e-6 * rtol * 1e7);
+        let traj = run(&m, &options(0.2, 0.01, rtol, 1e-6 * rtol * 1e7));
         let times = traj.t.clone();
         let p_ref = chain_reference(&times);
         let p = col(&traj, "vol.p");
@@ -139,21 +105,20 @@ fn final_values(t: &Trajectory) -> Vec<f64> {
 
 #[test]
 fn the_transistor_amplifier_matches_the_bari_reference_with_the_default_method() {
-    let interp = interpreted("Dae.TransistorAmplifier");
+    let interp = idiom("dae.hyd", "Dae.TransistorAmplifier");
     let native = NativeAmplifier::default();
     assert!(native.n_algebraic() > 0);
-    // digits each tolerance must reach (mescd, and scd of every component)
-    for (rtol, mescd_min, scd_min) in [(1e-4, 3.5, 2.5), (1e-6, 5.5, 4.5), (1e-8, 7.0, 6.0)] {
-        let a = run(&native, 0.2, 0.01, rtol, rtol);
-        let b = run(&interp, 0.2, 0.01, rtol, rtol);
-        let (ya, yb) = (final_values(&a), final_values(&b));
-        for (p, q) in ya.iter().zip(&yb) {
-            assert!(
-                (p - q).abs() <= 1e-12 * (1.0 + p.abs()),
-                "backends: {p} vs {q}"
-            );
-        }
+    // digits each tolerance must reach (mescd, and scd of every component),
+    // about 0.7 below those measured (rtol 1e-4: mescd 4.7, lowest scd 3.05
+    // of y1; 1e-6: 7.3, 6.7; 1e-8: 9.0, 7.6)
+    for (rtol, mescd_min, scd_min) in [(1e-4, 4.0, 2.5), (1e-6, 6.5, 6.0), (1e-8, 8.0, 7.0)] {
+        let a = both(&native, &interp, &options(0.2, 0.01, rtol, rtol));
+        let ya = final_values(&a);
         let (scd, mescd) = digits(&ya);
+        eprintln!(
+            "rtol {rtol:e}: mescd {mescd:.2}, scd {scd:.2?}, {} steps",
+            a.stats.steps
+        );
         assert!(
             mescd >= mescd_min,
             "rtol {rtol}: mescd {mescd:.2}, y = {ya:?}"

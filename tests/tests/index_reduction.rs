@@ -6,69 +6,12 @@
 //! into its mass (the hand-reduced model). Contradicting start values
 //! are an error that names them.
 
-use std::path::PathBuf;
-
-use hydro::interpreted::InterpretedModel;
-use hydro::{Model, OutputTimes, SimulationOptions, SolverOptions, Tolerance, Trajectory};
-use hydro_dsl::diagnostic::render_all;
-use hydro_dsl::library::Library;
+use hydro::Model;
+use hydro_tests::harness::{both, col, compile, idiom, idiom_library, options, run};
 
 hydro::hydro_model!(NativeRigidMasses = Dae.RigidMasses from "idioms/dae.hyd");
 hydro::hydro_model!(NativePendulum = Dae.Pendulum from "idioms/dae.hyd");
 hydro::hydro_model!(NativeLoadOnRod = Dae.LoadOnRod from "idioms/dae.hyd");
-
-fn library() -> Library {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("idioms/dae.hyd");
-    Library::for_file_on(&path, "dae.hyd", &[])
-}
-
-fn interpreted(model: &str) -> InterpretedModel {
-    let lib = library();
-    match InterpretedModel::compile(&lib, model) {
-        Ok((m, _)) => m,
-        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
-    }
-}
-
-fn options(t_end: f64, dt: f64, rtol: f64, atol: f64) -> SimulationOptions {
-    SimulationOptions {
-        t0: 0.0,
-        t_end,
-        output: OutputTimes::Every(dt),
-        solver: SolverOptions {
-            rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Scalar(atol),
-            ..SolverOptions::default()
-        },
-    }
-}
-
-fn run<M: Model>(m: &M, opts: &SimulationOptions) -> Trajectory {
-    match hydro::simulate(m, opts) {
-        Ok(t) => t,
-        Err((e, _)) => panic!("the run fails: {e}"),
-    }
-}
-
-/// Both backends, which must agree to 1e-12 on every output.
-fn both<N: Model>(native: &N, model: &str, opts: &SimulationOptions) -> Trajectory {
-    let a = run(native, opts);
-    let b = run(&interpreted(model), opts);
-    assert_eq!(a.names, b.names, "{model}");
-    assert_eq!(a.values.len(), b.values.len(), "{model}");
-    for (k, (p, q)) in a.values.iter().zip(&b.values).enumerate() {
-        let name = &a.names[k % a.names.len()];
-        assert!(
-            (p - q).abs() <= 1e-12 * (1.0 + p.abs().max(q.abs())),
-            "{model}: `{name}` {p} (native) vs {q} (interpreted)"
-        );
-    }
-    a
-}
-
-fn col(t: &Trajectory, name: &str) -> Vec<f64> {
-    t.column(name).unwrap_or_else(|| panic!("no column {name}"))
-}
 
 const TOLERANCES: [f64; 3] = [1e-4, 1e-6, 1e-8];
 
@@ -78,7 +21,11 @@ fn rigidly_joined_masses_fall_as_one_body() {
     assert_eq!(native.n_states(), 2, "one body: position and velocity");
     let (g, acc) = (9.81, (4.0 - 4.0 * 9.81) / 4.0);
     for rtol in TOLERANCES {
-        let t = both(&native, "Dae.RigidMasses", &options(1.0, 0.1, rtol, rtol));
+        let t = both(
+            &native,
+            &idiom("dae.hyd", "Dae.RigidMasses"),
+            &options(1.0, 0.1, rtol, rtol),
+        );
         let (sa, sb, va) = (col(&t, "a.s"), col(&t, "b.s"), col(&t, "a.v"));
         let f = col(&t, "a.flange_b.f");
         for (i, &ti) in t.t.iter().enumerate() {
@@ -132,7 +79,11 @@ fn the_cartesian_pendulum_follows_its_angle_equation() {
         .collect();
     assert_eq!(states, ["x", "vx"]);
     for rtol in TOLERANCES {
-        let t = both(&native, "Dae.Pendulum", &options(2.0, 0.05, rtol, rtol));
+        let t = both(
+            &native,
+            &idiom("dae.hyd", "Dae.Pendulum"),
+            &options(2.0, 0.05, rtol, rtol),
+        );
         let theta = pendulum_angle(&t.t);
         let (x, y) = (col(&t, "x"), col(&t, "y"));
         let (vx, vy) = (col(&t, "vx"), col(&t, "vy"));
@@ -164,10 +115,10 @@ fn the_cartesian_pendulum_follows_its_angle_equation() {
 #[test]
 fn a_load_on_the_rod_moves_as_the_lumped_mass() {
     let native = NativeLoadOnRod::default();
-    let lumped = interpreted("Dae.LumpedLoad");
+    let lumped = idiom("dae.hyd", "Dae.LumpedLoad");
     for rtol in TOLERANCES {
         let opts = options(1.0, 0.01, rtol, 1e-3 * rtol);
-        let t = both(&native, "Dae.LoadOnRod", &opts);
+        let t = both(&native, &idiom("dae.hyd", "Dae.LoadOnRod"), &opts);
         let r = run(&lumped, &opts);
         let (x, p) = (col(&t, "cyl.x"), col(&t, "cyl.p"));
         let (s, v) = (col(&t, "load.s"), col(&t, "load.v"));
@@ -190,14 +141,10 @@ fn a_load_on_the_rod_moves_as_the_lumped_mass() {
 
 #[test]
 fn contradicting_start_values_are_an_error_naming_both() {
-    let lib = library();
+    let mut lib = idiom_library("dae.hyd");
     let text = "model Contradiction\n  Dae.RigidMasses m(b(s_start = 2));\nend Contradiction;\n";
-    let mut lib = lib;
     lib.load_text("contradiction.hyd", text);
-    let (m, flat) = match InterpretedModel::compile(&lib, "Contradiction") {
-        Ok(x) => x,
-        Err(d) => panic!("{}", render_all(&d, &lib.sources, false)),
-    };
+    let (m, flat) = compile(&lib, "Contradiction");
     let dropped = flat
         .index_reduction
         .as_ref()
