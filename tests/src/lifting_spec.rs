@@ -11,7 +11,7 @@
 
 use hydro::Model;
 
-const G: f64 = 9.81;
+pub(crate) const G: f64 = 9.81;
 
 /// Names of the parameters, in index order (the spec's table).
 pub const PARAMETER_NAMES: [&str; 36] = [
@@ -168,7 +168,7 @@ impl Default for LiftingSystem {
 
 /// `regRoot(x, δ) = x / (x² + δ²)^(1/4)` and its derivative.
 #[inline]
-fn reg_root(x: f64, d: f64) -> (f64, f64) {
+pub(crate) fn reg_root(x: f64, d: f64) -> (f64, f64) {
     let s = x * x + d * d;
     // s^(-1/4) by two square roots: the same value to an ulp, and several
     // times cheaper than `powf` (which was a fifth of a simulation's cost)
@@ -177,9 +177,9 @@ fn reg_root(x: f64, d: f64) -> (f64, f64) {
 }
 
 /// All intermediate quantities of one evaluation.
-struct Flows {
-    qp: f64,
-    q_rv: f64,
+pub(crate) struct Flows {
+    pub(crate) qp: f64,
+    pub(crate) q_rv: f64,
     q_da: f64,
     q_db: f64,
     q_a: f64,
@@ -218,7 +218,7 @@ impl LiftingSystem {
     }
 
     #[inline]
-    fn par(&self) -> P {
+    pub(crate) fn par(&self) -> P {
         let p = &self.p;
         P {
             rho: p[0],
@@ -260,7 +260,7 @@ impl LiftingSystem {
         }
     }
 
-    fn flows(&self, x: &[f64], m: &[bool]) -> Flows {
+    pub(crate) fn flows(&self, x: &[f64], m: &[bool]) -> Flows {
         let p = self.par();
         let sq = (2.0 / p.rho).sqrt();
         let dp = x[PZ] - p.p_t;
@@ -289,49 +289,49 @@ impl LiftingSystem {
 }
 
 /// The parameters by name.
-struct P {
-    rho: f64,
-    dp_tr: f64,
-    p_t: f64,
-    omega: f64,
-    q_max: f64,
-    cvmu: f64,
-    cvrho: f64,
-    eps_on: f64,
-    t_on: f64,
-    vz: f64,
-    bz: f64,
-    p_cr: f64,
-    g_rv: f64,
-    mu_d: f64,
-    d_d: f64,
-    vs0: f64,
-    d_s: f64,
-    m_s: f64,
-    f_s: f64,
-    c_s: f64,
-    mu_g: f64,
-    x0: f64,
-    s_leak: f64,
-    b_ab: f64,
-    v_a0: f64,
-    v_b0: f64,
-    d: f64,
-    d_rod: f64,
-    alpha: f64,
-    l: f64,
-    k_e: f64,
-    d_e: f64,
-    f_a: f64,
-    f_b: f64,
-    f_ext_amp: f64,
-    f_ext_f: f64,
+pub(crate) struct P {
+    pub(crate) rho: f64,
+    pub(crate) dp_tr: f64,
+    pub(crate) p_t: f64,
+    pub(crate) omega: f64,
+    pub(crate) q_max: f64,
+    pub(crate) cvmu: f64,
+    pub(crate) cvrho: f64,
+    pub(crate) eps_on: f64,
+    pub(crate) t_on: f64,
+    pub(crate) vz: f64,
+    pub(crate) bz: f64,
+    pub(crate) p_cr: f64,
+    pub(crate) g_rv: f64,
+    pub(crate) mu_d: f64,
+    pub(crate) d_d: f64,
+    pub(crate) vs0: f64,
+    pub(crate) d_s: f64,
+    pub(crate) m_s: f64,
+    pub(crate) f_s: f64,
+    pub(crate) c_s: f64,
+    pub(crate) mu_g: f64,
+    pub(crate) x0: f64,
+    pub(crate) s_leak: f64,
+    pub(crate) b_ab: f64,
+    pub(crate) v_a0: f64,
+    pub(crate) v_b0: f64,
+    pub(crate) d: f64,
+    pub(crate) d_rod: f64,
+    pub(crate) alpha: f64,
+    pub(crate) l: f64,
+    pub(crate) k_e: f64,
+    pub(crate) d_e: f64,
+    pub(crate) f_a: f64,
+    pub(crate) f_b: f64,
+    pub(crate) f_ext_amp: f64,
+    pub(crate) f_ext_f: f64,
 }
 
 /// End-stop force and its partial derivatives (∂/∂x, ∂/∂v) with frozen
 /// modes `[x<0, -k x - d v > 0, x>L, k (x-L) + d v > 0]`.
 #[inline]
-fn stop_force(p: &P, x: f64, v: f64, m: &[bool]) -> (f64, f64, f64) {
+pub(crate) fn stop_force(p: &P, x: f64, v: f64, m: &[bool]) -> (f64, f64, f64) {
     let mut f = 0.0;
     let mut fx = 0.0;
     let mut fv = 0.0;
@@ -575,5 +575,213 @@ impl Model for LiftingSystem {
         y[12] = fl.q_rv;
         y[13] = fl.q_a;
         y[14] = fl.q_b;
+    }
+}
+
+/// The lifting system with the two cylinders under one rigid beam
+/// (`Fig16Rigid` of `models/lifting_system.hyd`), written by hand in the
+/// reduced coordinates: the beam's heave `z` (of its centre of mass) and
+/// pitch `θ` are the states, the rods follow them, `x_A = z − r_a sin θ`,
+/// `x_B = z + r_b sin θ` (`r_a = a + c`, `r_b = a − c`), and the two
+/// accelerations come from the 2×2 mass matrix of beam and rods. The loads
+/// of the spec become the beam's weight, placed (`c = a (f_B − f_A) /
+/// (f_A + f_B)`, `f = F − m_rod g`) so that the static forces on the
+/// cylinders are `F_A` and `F_B`; the beam's inertia is that of the two
+/// loads at the rods, `J = (f_A r_a² + f_B r_b²)/g`. The rest is
+/// [`LiftingSystem`]'s, evaluated at the rods' positions and velocities.
+#[derive(Debug, Clone)]
+pub struct RigidLiftingSystem {
+    /// the spec's parameters (F_A and F_B are the static forces)
+    pub spec: LiftingSystem,
+    /// mass of each piston and rod
+    pub m_rod: f64,
+    /// half the distance between the cylinders
+    pub a: f64,
+}
+
+/// Names of the states of [`RigidLiftingSystem`].
+pub const RIGID_STATE_NAMES: [&str; 11] = [
+    "supply.p",
+    "divider.psA",
+    "divider.psB",
+    "divider.xs",
+    "divider.vs",
+    "cylA.p",
+    "cylB.p",
+    "beam.z",
+    "beam.v",
+    "beam.theta",
+    "beam.w",
+];
+
+const RIGID_OUTPUT_NAMES: [&str; 15] = [
+    "supply.p",
+    "divider.psA",
+    "divider.psB",
+    "divider.xs",
+    "divider.vs",
+    "cylA.p",
+    "cylB.p",
+    "beam.z",
+    "beam.v",
+    "beam.theta",
+    "beam.w",
+    "cylA.x",
+    "cylA.v",
+    "cylB.x",
+    "cylB.v",
+];
+
+impl Default for RigidLiftingSystem {
+    fn default() -> Self {
+        Self {
+            spec: LiftingSystem::fig16(),
+            m_rod: 20.0,
+            a: 1.0,
+        }
+    }
+}
+
+/// The beam's geometry and inertia: (m, r_a, r_b, J).
+struct Beam {
+    m: f64,
+    ra: f64,
+    rb: f64,
+    j: f64,
+}
+
+impl RigidLiftingSystem {
+    fn beam(&self) -> Beam {
+        let p = self.spec.par();
+        let (fa, fb) = (p.f_a - self.m_rod * G, p.f_b - self.m_rod * G);
+        let c = self.a * (fb - fa) / (fa + fb);
+        let (ra, rb) = (self.a + c, self.a - c);
+        Beam {
+            m: (fa + fb) / G,
+            ra,
+            rb,
+            j: (fa * ra * ra + fb * rb * rb) / G,
+        }
+    }
+
+    /// The state vector of [`LiftingSystem`] at rigid state `x`: the rods'
+    /// positions and velocities from the beam's.
+    fn cylinders(&self, x: &[f64]) -> [f64; 11] {
+        let b = self.beam();
+        let (z, vz, th, w) = (x[7], x[8], x[9], x[10]);
+        let (s, c) = th.sin_cos();
+        [
+            x[0],
+            x[1],
+            x[2],
+            x[3],
+            x[4],
+            x[5],
+            z - b.ra * s,
+            vz - b.ra * c * w,
+            x[6],
+            z + b.rb * s,
+            vz + b.rb * c * w,
+        ]
+    }
+}
+
+impl Model for RigidLiftingSystem {
+    fn n_states(&self) -> usize {
+        11
+    }
+    fn n_zero_crossings(&self) -> usize {
+        12
+    }
+    fn n_outputs(&self) -> usize {
+        RIGID_OUTPUT_NAMES.len()
+    }
+    fn state_name(&self, i: usize) -> &str {
+        RIGID_STATE_NAMES[i]
+    }
+    fn output_name(&self, i: usize) -> &str {
+        RIGID_OUTPUT_NAMES[i]
+    }
+    fn relation_name(&self, i: usize) -> &str {
+        RELATION_NAMES[i]
+    }
+
+    fn start(&self, x: &mut [f64], _z: &mut [f64]) {
+        let p = self.spec.par();
+        let b = self.beam();
+        x.fill(0.0);
+        for i in [0, 1, 2, 5, 6] {
+            x[i] = p.p_t;
+        }
+        // at rest on the bottom stops, each pressed by its static force
+        let (xa, xb) = (-p.f_a / p.k_e, -p.f_b / p.k_e);
+        let th = ((xb - xa) / (2.0 * self.a)).asin();
+        x[7] = xa + b.ra * th.sin();
+        x[9] = th;
+    }
+
+    fn eval(&self, t: f64, x: &[f64], _z: &[f64], m: &[bool], f: &mut [f64], _g: &mut [f64]) {
+        let p = self.spec.par();
+        let b = self.beam();
+        let y = self.cylinders(x);
+        let mut full = [0.0; 11];
+        self.spec.eval(t, &y, &[], m, &mut full, &mut []);
+        // the supply, the divider and the two line pressures as the spec's
+        f[..5].copy_from_slice(&full[..5]);
+        f[5] = full[PA];
+        f[6] = full[PB];
+        // the rods' forces on the beam: each rod's hydraulic, friction,
+        // weight, load and stop forces less its own inertia
+        let sc = std::f64::consts::PI / 4.0 * p.d * p.d;
+        let sct = sc - std::f64::consts::PI / 4.0 * p.d_rod * p.d_rod;
+        let f_ext = p.f_ext_amp * (2.0 * std::f64::consts::PI * p.f_ext_f * t).sin();
+        let (fs_a, _, _) = stop_force(&p, y[XA], y[VA], &m[4..8]);
+        let (fs_b, _, _) = stop_force(&p, y[XB], y[VB], &m[8..12]);
+        let mr = self.m_rod;
+        let ha = y[PA] * sc - p.p_t * sct - p.alpha * y[VA] - mr * G - f_ext + fs_a;
+        let hb = y[PB] * sc - p.p_t * sct - p.alpha * y[VB] - mr * G + fs_b;
+        let (th, w) = (x[9], x[10]);
+        let (s, c) = th.sin_cos();
+        let (ra, rb) = (b.ra, b.rb);
+        // [M + 2 m_r, m_r (r_b − r_a) cos θ; same, J + m_r cos²θ (r_a² + r_b²)]
+        let a11 = b.m + 2.0 * mr;
+        let a12 = mr * (rb - ra) * c;
+        let a22 = b.j + mr * c * c * (ra * ra + rb * rb);
+        let r1 = ha + hb - b.m * G + mr * (rb - ra) * s * w * w;
+        let r2 = c * (rb * hb - ra * ha + mr * (ra * ra + rb * rb) * s * w * w);
+        let det = a11 * a22 - a12 * a12;
+        f[7] = x[8];
+        f[8] = (r1 * a22 - a12 * r2) / det;
+        f[9] = w;
+        f[10] = (a11 * r2 - a12 * r1) / det;
+    }
+
+    fn zero_crossings(&self, t: f64, x: &[f64], z: &[f64], m: &[bool], zc: &mut [f64]) {
+        self.spec.zero_crossings(t, &self.cylinders(x), z, m, zc);
+    }
+
+    fn initial_modes(&self, t: f64, x: &[f64], z: &[f64], m: &mut [bool]) {
+        self.spec.initial_modes(t, &self.cylinders(x), z, m);
+    }
+
+    fn is_time_relation(&self, i: usize) -> bool {
+        i == 0
+    }
+
+    fn next_time_event(&self, t: f64) -> f64 {
+        self.spec.next_time_event(t)
+    }
+
+    fn time_event_modes(&self, t: f64, m: &mut [bool]) {
+        self.spec.time_event_modes(t, m);
+    }
+
+    fn outputs(&self, _t: f64, x: &[f64], _z: &[f64], _m: &[bool], y: &mut [f64]) {
+        y[..11].copy_from_slice(x);
+        let c = self.cylinders(x);
+        y[11] = c[XA];
+        y[12] = c[VA];
+        y[13] = c[XB];
+        y[14] = c[VB];
     }
 }

@@ -140,6 +140,8 @@ fn every_model_jacobian_matches_finite_differences_body() {
         "Fig16",
         "Fig17",
         "Platform4",
+        "Fig16Rigid",
+        "Platform4Rigid",
         "Hydro.Valves.FlowDivider",
     ] {
         assert!(

@@ -675,6 +675,7 @@ fn rewrite(
             _ => None,
         })
     };
+    let n_before = m.equations.len();
     let mut times: HashMap<usize, usize> = HashMap::new();
     for eq in &eqs {
         let (l, r) = (subst(&eq.lhs), subst(&eq.rhs));
@@ -756,6 +757,21 @@ fn rewrite(
             report.states.push(var.name.clone());
         }
     }
+    // the states the differentiated equations involve (for the messages)
+    let mut involved = vec![false; m.vars.len()];
+    for e in &m.equations[n_before..] {
+        for x in [&e.lhs, &e.rhs] {
+            x.visit(&mut |s| {
+                if let Expr::Var(v) | Expr::Der(v) = s {
+                    involved[*v] = true;
+                }
+            });
+        }
+    }
+    let constrained: Vec<String> = (0..m.vars.len())
+        .filter(|&v| is_state[v] && involved[v])
+        .map(|v| m.vars[v].name.clone())
+        .collect();
     // a fixed start of a variable that is no longer a state
     let mut dropped = Vec::new();
     for (c, col) in cols.iter().enumerate() {
@@ -768,20 +784,47 @@ fn rewrite(
             dropped.push(v);
         }
     }
+    // one warning for them all, at each distinct declaration
+    if let Some(&first) = dropped.first() {
+        let names: Vec<String> = dropped
+            .iter()
+            .map(|&v| format!("`{}`", m.vars[v].name))
+            .collect();
+        let (what, verb, them) = if names.len() == 1 {
+            ("the fixed start value of", "is", "it")
+        } else {
+            ("the fixed start values of", "are", "them")
+        };
+        let from = if constrained.is_empty() {
+            format!("the constraints determine {them} (from time and the parameters)")
+        } else {
+            format!(
+                "index reduction chose the states {}, and the constraints determine these variables from them",
+                constrained.join(", ")
+            )
+        };
+        let mut w = Diagnostic::warning(
+            format!(
+                "{what} {} {verb} not used: {from}; the start values are checked against the constraints at initialization",
+                names.join(", ")
+            ),
+            m.vars[first].span,
+            "fixed start dropped",
+        );
+        let mut seen = vec![m.vars[first].span];
+        for &v in &dropped[1..] {
+            let span = m.vars[v].span;
+            if !seen.contains(&span) {
+                seen.push(span);
+                w = w.with_label(span, "fixed start dropped");
+            }
+        }
+        m.warnings.push(w);
+    }
     for v in dropped {
         let var = &m.vars[v];
         report.dropped_starts.push(var.name.clone());
         let start = var.start.clone().unwrap_or(Expr::Num(0.0));
-        m.warnings.push(Diagnostic::warning(
-            format!(
-                "the start value of `{}` is not used as fixed: index reduction made `{}` a dummy derivative, so that the constraint determines `{}`",
-                var.name,
-                der_name(&var.name, 1),
-                var.name
-            ),
-            var.span,
-            "fixed start dropped",
-        ));
         // agreement with the constraint, checked at initialization
         let tol = Expr::bin(
             BinOp::Mul,
@@ -811,7 +854,7 @@ fn rewrite(
                 MessagePart::Value(Expr::Var(v), value_format()),
                 MessagePart::Text(format!(
                     " that the constraints give it from the states index reduction chose ({}) and their start values",
-                    report.states.join(", ")
+                    constrained.join(", ")
                 )),
             ],
             level: AssertLevel::Error,
