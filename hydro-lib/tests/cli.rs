@@ -74,6 +74,25 @@ fn check_a_model_prints_its_summary() {
 }
 
 #[test]
+fn check_prints_the_index_reduction_of_a_rigid_model() {
+    let o = run(hydro().args(["check", MODEL, "--model", "Fig16Rigid"]));
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for want in [
+        "index reduction: 10 equation(s) differentiated (Pantelides), states chosen by dummy derivatives",
+        // a differentiated constraint of the beam on rod A, at the velocity level
+        "d/dt: der(beam.flange_a.s) = der(beam.z) - (beam.a + beam.c) * (cos(beam.theta) * der(beam.theta))",
+        "    states: divider.psA, divider.psB, divider.xs, divider.vs, cylA.p, cylB.p, supply.p, beam.z, beam.v, beam.theta, beam.w",
+        "    dummy derivatives: der(cylA.x), der(cylA.v), der(cylB.x), der(cylB.v)",
+        "fixed start values the constraints determine (checked at initialization): cylA.x, cylA.v, cylB.x, cylB.v",
+    ] {
+        assert!(o.stdout.contains(want), "`{want}` missing in\n{}", o.stdout);
+    }
+    // a model of index 1 has no such section
+    let o = run(hydro().args(["check", MODEL, "--model", "Fig16"]));
+    assert!(!o.stdout.contains("index reduction"), "{}", o.stdout);
+}
+
+#[test]
 fn check_reports_errors_with_status_1() {
     let d = scratch("check-bad");
     let bad = d.join("bad.hyd");

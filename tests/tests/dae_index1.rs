@@ -1,15 +1,17 @@
 //! Index-1 DAEs with the default method at rtol 1e-4, 1e-6 and 1e-8
 //! (`tests/idioms/dae.hyd`): an orifice chain whose algebraic unknowns move
 //! from rest at t0 (against an RK4 integration of the equivalent scalar
-//! ODE), and the transistor amplifier of the Test Set for IVP Solvers
-//! (against its published reference solution, with the test set's
-//! mixed-digits measure `mescd` and a per-component `scd`), through both
-//! backends.
+//! ODE), a rectifier whose diode is exponential in an algebraic node
+//! voltage (against RK4 with Newton on the node), and the transistor
+//! amplifier of the Test Set for IVP Solvers (against its published
+//! reference solution, with the test set's mixed-digits measure `mescd` and
+//! a per-component `scd`), through both backends.
 
 use hydro::{Model, Trajectory};
 use hydro_tests::harness::{both, col, idiom, options, run};
 
 hydro::hydro_model!(NativeAmplifier = Dae.TransistorAmplifier from "idioms/dae.hyd");
+hydro::hydro_model!(NativeRectifier = Dae.Rectifier from "idioms/dae.hyd");
 
 /// The chain reduced by hand: two equal orifices in series share the drop.
 fn chain_reference(times: &[f64]) -> Vec<f64> {
@@ -60,6 +62,78 @@ fn an_orifice_chain_from_rest_runs_with_the_default_method() {
             assert!((dp1[i] - dp2[i]).abs() <= 1e-6 * 1e7, "t = {}", times[i]);
             assert!((dp1[i] + dp2[i] - (ps[i] - p[i])).abs() <= 1e-6 * 1e7);
         }
+    }
+}
+
+/// The rectifier reduced by hand: the node voltage `va` from the current
+/// balance `(vs(t) - va)/R = Is (exp((va - vc)/Vt) - 1)` by Newton (it is
+/// monotone in `va`), the capacitor by RK4, `C vc' = i_d - vc/RL`.
+fn rectifier_reference(times: &[f64]) -> Vec<f64> {
+    let (vs, f, r, is, vt, c, rl) = (10.0f64, 50.0, 10.0, 1e-12, 0.02585, 1e-3, 100.0);
+    let node = |t: f64, vc: f64, guess: f64| -> f64 {
+        let src = vs * (2.0 * std::f64::consts::PI * f * t).sin();
+        let mut va = guess;
+        for _ in 0..100 {
+            let e = ((va - vc) / vt).min(700.0).exp();
+            let g = (src - va) / r - is * (e - 1.0);
+            let dg = -1.0 / r - is * e / vt;
+            let step = g / dg;
+            // (a full step up the exponential may overshoot: at most 0.1 V)
+            va -= step.clamp(-0.1, 0.1);
+            if step.abs() < 1e-14 {
+                break;
+            }
+        }
+        va
+    };
+    let mut guess = 0.0;
+    let mut rhs = |t: f64, vc: f64| {
+        let va = node(t, vc, guess);
+        guess = va;
+        (is * (((va - vc) / vt).exp() - 1.0) - vc / rl) / c
+    };
+    let h = 2e-6;
+    let (mut t, mut vc) = (0.0f64, 0.0f64);
+    let mut out = Vec::new();
+    for &tq in times {
+        while t < tq - 0.5 * h {
+            let k1 = rhs(t, vc);
+            let k2 = rhs(t + 0.5 * h, vc + 0.5 * h * k1);
+            let k3 = rhs(t + 0.5 * h, vc + 0.5 * h * k2);
+            let k4 = rhs(t + h, vc + h * k3);
+            vc += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            t += h;
+        }
+        out.push(vc);
+    }
+    out
+}
+
+#[test]
+fn a_rectifier_with_an_exponential_diode_runs_with_the_default_method() {
+    let native = NativeRectifier::default();
+    let interp = idiom("dae.hyd", "Dae.Rectifier");
+    assert!(native.n_algebraic() > 0, "the node voltage is algebraic");
+    let mut reference = None;
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        let t = both(&native, &interp, &options(0.1, 0.002, rtol, 1e-2 * rtol));
+        let vc_ref = reference.get_or_insert_with(|| rectifier_reference(&t.t));
+        let vc = col(&t, "vc");
+        let worst = vc
+            .iter()
+            .zip(vc_ref.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f64, f64::max);
+        eprintln!(
+            "rtol {rtol:e}: vc within {worst:.2e} V, {} steps",
+            t.stats.steps
+        );
+        // the capacitor charges to about 6.3 V: errors relative to that
+        // (measured: 3.6e-5, 8.8e-7, 4.3e-9 of it)
+        assert!(
+            worst / 6.3 < 10.0 * rtol,
+            "rtol {rtol}: vc differs from the reference by {worst:.2e} V"
+        );
     }
 }
 

@@ -140,6 +140,24 @@ fn a_load_on_the_rod_moves_as_the_lumped_mass() {
 }
 
 #[test]
+fn der_of_an_expression_with_an_algebraic_unknown() {
+    // der(p * V) = 0 with V = V0 + A x, x = t: p = V0 / (V0 + A t)
+    let m = idiom("dae.hyd", "Dae.ChangingVolume");
+    for rtol in TOLERANCES {
+        let t = run(&m, &options(2.0, 0.1, rtol, 1e-3 * rtol));
+        let p = col(&t, "p");
+        for (i, &ti) in t.t.iter().enumerate() {
+            let exact = 1.0 / (1.0 + 2.0 * ti);
+            assert!(
+                (p[i] - exact).abs() < 10.0 * rtol,
+                "rtol {rtol}, t = {ti}: p = {} against {exact}",
+                p[i]
+            );
+        }
+    }
+}
+
+#[test]
 fn contradicting_start_values_are_an_error_naming_both() {
     let mut lib = idiom_library("dae.hyd");
     let text = "model Contradiction\n  Dae.RigidMasses m(b(s_start = 2));\nend Contradiction;\n";
