@@ -7,6 +7,7 @@
 //! reference solution, with the test set's mixed-digits measure `mescd` and
 //! a per-component `scd`), through both backends.
 
+use hydro::model::set_parameter_by_name;
 use hydro::{Model, Trajectory};
 use hydro_tests::harness::{both, col, idiom, options, run};
 
@@ -68,8 +69,8 @@ fn an_orifice_chain_from_rest_runs_with_the_default_method() {
 /// The rectifier reduced by hand: the node voltage `va` from the current
 /// balance `(vs(t) - va)/R = Is (exp((va - vc)/Vt) - 1)` by Newton (it is
 /// monotone in `va`), the capacitor by RK4, `C vc' = i_d - vc/RL`.
-fn rectifier_reference(times: &[f64]) -> Vec<f64> {
-    let (vs, f, r, is, vt, c, rl) = (10.0f64, 50.0, 10.0, 1e-12, 0.02585, 1e-3, 100.0);
+fn rectifier_reference(times: &[f64], vs: f64, vt: f64) -> Vec<f64> {
+    let (f, r, is, c, rl) = (50.0f64, 10.0, 1e-12, 1e-3, 100.0);
     let node = |t: f64, vc: f64, guess: f64| -> f64 {
         let src = vs * (2.0 * std::f64::consts::PI * f * t).sin();
         let mut va = guess;
@@ -111,29 +112,44 @@ fn rectifier_reference(times: &[f64]) -> Vec<f64> {
 
 #[test]
 fn a_rectifier_with_an_exponential_diode_runs_with_the_default_method() {
-    let native = NativeRectifier::default();
-    let interp = idiom("dae.hyd", "Dae.Rectifier");
-    assert!(native.n_algebraic() > 0, "the node voltage is algebraic");
-    let mut reference = None;
-    for rtol in [1e-4, 1e-6, 1e-8] {
-        let t = both(&native, &interp, &options(0.1, 0.002, rtol, 1e-2 * rtol));
-        let vc_ref = reference.get_or_insert_with(|| rectifier_reference(&t.t));
-        let vc = col(&t, "vc");
-        let worst = vc
-            .iter()
-            .zip(vc_ref.iter())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0f64, f64::max);
-        eprintln!(
-            "rtol {rtol:e}: vc within {worst:.2e} V, {} steps",
-            t.stats.steps
-        );
-        // the capacitor charges to about 6.3 V: errors relative to that
-        // (measured: 3.6e-5, 8.8e-7, 4.3e-9 of it)
-        assert!(
-            worst / 6.3 < 10.0 * rtol,
-            "rtol {rtol}: vc differs from the reference by {worst:.2e} V"
-        );
+    // the diode as given, and a steeper one (Vt = 5 mV, 50 V) on which the
+    // corrector failed at rtol 1e-4 until the node voltage was projected
+    // back onto its constraint after repeated failures
+    for (vs, vt, peak) in [(10.0, 0.02585, 6.3), (50.0, 0.005, 31.0)] {
+        let mut native = NativeRectifier::default();
+        let mut interp = idiom("dae.hyd", "Dae.Rectifier");
+        for (name, v) in [("Vs", vs), ("Vt", vt)] {
+            set_parameter_by_name(&mut native, name, v).expect("a parameter");
+            set_parameter_by_name(&mut interp, name, v).expect("a parameter");
+        }
+        assert!(native.n_algebraic() > 0, "the node voltage is algebraic");
+        let mut reference = None;
+        for rtol in [1e-4, 1e-6, 1e-8] {
+            let t = both(&native, &interp, &options(0.1, 0.002, rtol, 1e-2 * rtol));
+            let vc_ref = reference.get_or_insert_with(|| rectifier_reference(&t.t, vs, vt));
+            let vc = col(&t, "vc");
+            let top = vc.iter().copied().fold(0.0f64, f64::max);
+            assert!(
+                (top - peak).abs() < 0.1 * peak,
+                "the capacitor charges to {top} V"
+            );
+            let worst = vc
+                .iter()
+                .zip(vc_ref.iter())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f64, f64::max);
+            eprintln!(
+                "Vt {vt}, rtol {rtol:e}: vc within {worst:.2e} V, {} steps",
+                t.stats.steps
+            );
+            // errors relative to the peak (measured at rtol 1e-4, 1e-6,
+            // 1e-8: 3.6e-5, 8.8e-7, 4.3e-9 with the given diode; 1.2e-3,
+            // 2.6e-6, 1.3e-8 with the steep one)
+            assert!(
+                worst / peak < 30.0 * rtol,
+                "Vt {vt}, rtol {rtol}: vc differs from the reference by {worst:.2e} V"
+            );
+        }
     }
 }
 

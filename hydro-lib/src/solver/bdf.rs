@@ -17,12 +17,20 @@
 //! error test and interpolation like the states (as in `ode15s`/DASSL).
 //! A start or restart loads `z' = −g_z⁻¹(g_x·f + g_t)` into the history
 //! (as `IDACalcIC` gives IDA), so that the first predictor is of order 1 in
-//! `z` as in `x`; after three error-test failures of one step a DAE's `z` is
-//! projected back onto `g = 0` before the restart at order 1 (the accepted
-//! `z` may be off it by more than the corrector's tolerance, which a
-//! convergence rate carried over from earlier steps let through; no step
-//! size passes the error test then, as on the transistor amplifier at
-//! rtol 1e-8).
+//! `z` as in `x`; after three error-test failures of one step, or four
+//! convergence failures, a DAE's `z` is projected back onto `g = 0` by the
+//! damped Newton method of consistent initialization (with its line search)
+//! before the restart at order 1: the accepted `z` may be off the
+//! constraint by more than the corrector's tolerance, which a convergence
+//! rate carried over from earlier steps let through, and no step size
+//! passes then (the transistor amplifier at rtol 1e-8 failed the error
+//! test so at h = 2.6e-11; a rectifier with a diode of Vt = 5 mV failed to
+//! converge at h = 6e-10). Measured and not kept: halving a correction in
+//! the corrector when the next one grows (never helped on the rectifier,
+//! the amplifier or Fig16, and cost Fig16 10 % more steps where it acted on
+//! every growth), and a new Jacobian after every slowly converging step
+//! (more steps and Jacobians on the rectifier, the amplifier and
+//! Fig16Rigid).
 //!
 //! Safeguards: bounded step growth (at most `max_step_growth`, 10 by
 //! default; no change below a 20 % gain), no order change before `k + 1`
@@ -83,6 +91,11 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::consistent::consistent_z_with;
+
+/// Convergence failures of one step after which a DAE's algebraic unknowns
+/// are projected back onto `g = 0` (the error test's counterpart is three
+/// failures, CVODE's restart at order 1).
+const REPROJECT_AFTER: usize = 4;
 use super::linear::{DenseLu, LinearSolver};
 use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
 use super::stepper::{
@@ -728,7 +741,15 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                     if failures >= self.max_failures {
                         return Err(self.fail_error(last_failure, t_new, failures));
                     }
-                    if !self.jac_fresh && last_failure != Failure::NonFinite {
+                    if self.nz > 0 && failures == REPROJECT_AFTER {
+                        // the corrector keeps failing, with a fresh Jacobian
+                        // and smaller steps: z may sit off g = 0 (see
+                        // reproject_algebraic); re-solve it by the damped
+                        // Newton method with its line search and restart
+                        self.reproject_algebraic();
+                        self.reload_order1(0.25 * self.h)?;
+                        self.force_new_jacobian();
+                    } else if !self.jac_fresh && last_failure != Failure::NonFinite {
                         // a new Jacobian (and LU) at the same step size
                         self.force_new_jacobian();
                     } else {
