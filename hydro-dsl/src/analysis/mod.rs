@@ -198,14 +198,27 @@ fn substitute(e: &Expr, f: &dyn Fn(VarId) -> Option<(VarId, bool)>) -> Expr {
 
 /// Sort and solve the equations of `m`.
 pub fn analyse(m: &mut FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
-    {
-        let (_, _, discrete_eq) = discrete_update(m)?;
-        let continuous: Vec<bool> = discrete_eq.iter().map(|d| !d).collect();
-        if let Some(r) = index::reduce(m, &continuous)? {
+    // A model of index 1 sorts as written; only where that fails is the
+    // index reduced (Pantelides finds nothing to differentiate where the
+    // matching succeeds, so the second matching would be wasted work on
+    // every large model), and the reduced model sorted again.
+    let failure = match sort(m) {
+        Ok(sorted) => return Ok(sorted),
+        Err(d) => d,
+    };
+    let (_, _, discrete_eq) = discrete_update(m)?;
+    let continuous: Vec<bool> = discrete_eq.iter().map(|d| !d).collect();
+    match index::reduce(m, &continuous)? {
+        Some(r) => {
             m.index_reduction = Some(r);
+            sort(m)
         }
+        None => Err(failure),
     }
-    let m: &FlatModel = m;
+}
+
+/// The analysis of a model of index 1 (see [`analyse`]).
+fn sort(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
     let mut states: Vec<VarId> = Vec::new();
     for e in &m.equations {
         for x in [&e.lhs, &e.rhs] {
