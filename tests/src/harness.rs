@@ -83,3 +83,34 @@ pub fn both<N: Model, I: Model>(native: &N, interp: &I, opts: &SimulationOptions
 pub fn col(t: &Trajectory, name: &str) -> Vec<f64> {
     t.column(name).unwrap_or_else(|| panic!("no column {name}"))
 }
+
+/// The classic fourth-order Runge–Kutta method with the fixed step `h`
+/// from `y0` at `t = 0`, the solution at each of `times` (increasing; a
+/// time between steps gets the step nearest below it, so `h` should divide
+/// them). For the independent references of the tests.
+pub fn rk4<const N: usize>(
+    mut f: impl FnMut(f64, &[f64; N]) -> [f64; N],
+    y0: [f64; N],
+    times: &[f64],
+    h: f64,
+) -> Vec<[f64; N]> {
+    let axpy = |y: &[f64; N], a: f64, k: &[f64; N]| -> [f64; N] {
+        std::array::from_fn(|i| y[i] + a * k[i])
+    };
+    let (mut t, mut y) = (0.0f64, y0);
+    let mut out = Vec::with_capacity(times.len());
+    for &tq in times {
+        while t < tq - 0.5 * h {
+            let k1 = f(t, &y);
+            let k2 = f(t + 0.5 * h, &axpy(&y, 0.5 * h, &k1));
+            let k3 = f(t + 0.5 * h, &axpy(&y, 0.5 * h, &k2));
+            let k4 = f(t + h, &axpy(&y, h, &k3));
+            y = std::array::from_fn(|i| {
+                y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            });
+            t += h;
+        }
+        out.push(y);
+    }
+    out
+}

@@ -614,23 +614,8 @@ pub const RIGID_STATE_NAMES: [&str; 11] = [
     "beam.w",
 ];
 
-const RIGID_OUTPUT_NAMES: [&str; 15] = [
-    "supply.p",
-    "divider.psA",
-    "divider.psB",
-    "divider.xs",
-    "divider.vs",
-    "cylA.p",
-    "cylB.p",
-    "beam.z",
-    "beam.v",
-    "beam.theta",
-    "beam.w",
-    "cylA.x",
-    "cylA.v",
-    "cylB.x",
-    "cylB.v",
-];
+/// The outputs of [`RigidLiftingSystem`] after its states: the rods.
+const RIGID_ROD_NAMES: [&str; 4] = ["cylA.x", "cylA.v", "cylB.x", "cylB.v"];
 
 impl Default for RigidLiftingSystem {
     fn default() -> Self {
@@ -694,13 +679,15 @@ impl Model for RigidLiftingSystem {
         12
     }
     fn n_outputs(&self) -> usize {
-        RIGID_OUTPUT_NAMES.len()
+        RIGID_STATE_NAMES.len() + RIGID_ROD_NAMES.len()
     }
     fn state_name(&self, i: usize) -> &str {
         RIGID_STATE_NAMES[i]
     }
     fn output_name(&self, i: usize) -> &str {
-        RIGID_OUTPUT_NAMES[i]
+        RIGID_STATE_NAMES
+            .get(i)
+            .unwrap_or_else(|| &RIGID_ROD_NAMES[i - RIGID_STATE_NAMES.len()])
     }
     fn relation_name(&self, i: usize) -> &str {
         RELATION_NAMES[i]

@@ -73,40 +73,9 @@ pub const STATES: [&str; 25] = [
     "platform.w_phi",
 ];
 
-const OUTPUTS: [&str; 33] = [
-    "supply.p",
-    "divider1.psA",
-    "divider1.psB",
-    "divider1.xs",
-    "divider1.vs",
-    "line[1].p",
-    "line[2].p",
-    "divider[1].psA",
-    "divider[1].psB",
-    "divider[1].xs",
-    "divider[1].vs",
-    "divider[2].psA",
-    "divider[2].psB",
-    "divider[2].xs",
-    "divider[2].vs",
-    "cyl[1].p",
-    "cyl[2].p",
-    "cyl[3].p",
-    "cyl[4].p",
-    "platform.z",
-    "platform.v",
-    "platform.theta",
-    "platform.w_theta",
-    "platform.phi",
-    "platform.w_phi",
-    "cyl[1].x",
-    "cyl[2].x",
-    "cyl[3].x",
-    "cyl[4].x",
-    "cyl[1].v",
-    "cyl[2].v",
-    "cyl[3].v",
-    "cyl[4].v",
+/// The outputs after the states: the rods' positions and velocities.
+const RODS: [&str; 8] = [
+    "cyl[1].x", "cyl[2].x", "cyl[3].x", "cyl[4].x", "cyl[1].v", "cyl[2].v", "cyl[3].v", "cyl[4].v",
 ];
 
 /// One divider: inlet pressure, its four states and the outlet pressures;
@@ -209,13 +178,13 @@ impl Model for RigidPlatform4 {
         24
     }
     fn n_outputs(&self) -> usize {
-        OUTPUTS.len()
+        STATES.len() + RODS.len()
     }
     fn state_name(&self, i: usize) -> &str {
         STATES[i]
     }
     fn output_name(&self, i: usize) -> &str {
-        OUTPUTS[i]
+        STATES.get(i).unwrap_or_else(|| &RODS[i - STATES.len()])
     }
 
     fn start(&self, x: &mut [f64], _z: &mut [f64]) {

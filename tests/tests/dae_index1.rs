@@ -9,7 +9,7 @@
 
 use hydro::model::set_parameter_by_name;
 use hydro::{Model, Trajectory};
-use hydro_tests::harness::{both, col, idiom, options, run};
+use hydro_tests::harness::{both, col, idiom, options, rk4, run};
 
 hydro::hydro_model!(NativeAmplifier = Dae.TransistorAmplifier from "idioms/dae.hyd");
 hydro::hydro_model!(NativeRectifier = Dae.Rectifier from "idioms/dae.hyd");
@@ -22,21 +22,10 @@ fn chain_reference(times: &[f64]) -> Vec<f64> {
     let ps = |t: f64| 10e6 * (t / 0.1).min(1.0);
     let f = |t: f64, p: f64| b / v * (k * reg((ps(t) - p) / 2.0) - k * reg(p));
     // the ramp's kink at 0.1 is a step boundary: h divides 0.1
-    let h = 1e-6;
-    let (mut t, mut p) = (0.0f64, 0.0f64);
-    let mut out = Vec::new();
-    for &tq in times {
-        while t < tq - 0.5 * h {
-            let k1 = f(t, p);
-            let k2 = f(t + 0.5 * h, p + 0.5 * h * k1);
-            let k3 = f(t + 0.5 * h, p + 0.5 * h * k2);
-            let k4 = f(t + h, p + h * k3);
-            p += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-            t += h;
-        }
-        out.push(p);
-    }
-    out
+    rk4(|t, p| [f(t, p[0])], [0.0], times, 1e-6)
+        .iter()
+        .map(|p| p[0])
+        .collect()
 }
 
 #[test]
@@ -93,21 +82,10 @@ fn rectifier_reference(times: &[f64], vs: f64, vt: f64) -> Vec<f64> {
         guess = va;
         (is * (((va - vc) / vt).exp() - 1.0) - vc / rl) / c
     };
-    let h = 2e-6;
-    let (mut t, mut vc) = (0.0f64, 0.0f64);
-    let mut out = Vec::new();
-    for &tq in times {
-        while t < tq - 0.5 * h {
-            let k1 = rhs(t, vc);
-            let k2 = rhs(t + 0.5 * h, vc + 0.5 * h * k1);
-            let k3 = rhs(t + 0.5 * h, vc + 0.5 * h * k2);
-            let k4 = rhs(t + h, vc + h * k3);
-            vc += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-            t += h;
-        }
-        out.push(vc);
-    }
-    out
+    rk4(|t, vc| [rhs(t, vc[0])], [0.0], times, 2e-6)
+        .iter()
+        .map(|v| v[0])
+        .collect()
 }
 
 #[test]

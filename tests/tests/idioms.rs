@@ -8,9 +8,7 @@
 use std::path::PathBuf;
 
 use hydro::interpreted::InterpretedModel;
-use hydro::{
-    Model, OutputTimes, SimulationOptions, SolverError, SolverOptions, Tolerance, Trajectory,
-};
+use hydro::{Model, SimulationOptions, SolverError, Trajectory};
 use hydro_dsl::diagnostic::render_all;
 use hydro_dsl::flatten::Options;
 use hydro_dsl::library::Library;
@@ -42,23 +40,11 @@ fn compile(name: &str, model: &str) -> InterpretedModel {
 }
 
 fn options(t_end: f64, dt: f64, rtol: f64) -> SimulationOptions {
-    SimulationOptions {
-        t0: 0.0,
-        t_end,
-        output: OutputTimes::Every(dt),
-        solver: SolverOptions {
-            rtol: Tolerance::Scalar(rtol),
-            atol: Tolerance::Scalar(rtol * 1e-2),
-            ..SolverOptions::default()
-        },
-    }
+    hydro_tests::harness::options(t_end, dt, rtol, rtol * 1e-2)
 }
 
 fn run(m: &InterpretedModel, t_end: f64, dt: f64, rtol: f64) -> Trajectory {
-    match hydro::simulate(m, &options(t_end, dt, rtol)) {
-        Ok(t) => t,
-        Err((e, _)) => panic!("the run fails: {e}"),
-    }
+    hydro_tests::harness::run(m, &options(t_end, dt, rtol))
 }
 
 fn fail(m: &InterpretedModel, t_end: f64, dt: f64) -> (SolverError, Trajectory) {

@@ -7,7 +7,7 @@
 //! are an error that names them.
 
 use hydro::Model;
-use hydro_tests::harness::{both, col, compile, idiom, idiom_library, options, run};
+use hydro_tests::harness::{both, col, compile, idiom, idiom_library, options, rk4, run};
 
 hydro::hydro_model!(NativeRigidMasses = Dae.RigidMasses from "idioms/dae.hyd");
 hydro::hydro_model!(NativePendulum = Dae.Pendulum from "idioms/dae.hyd");
@@ -51,23 +51,15 @@ fn rigidly_joined_masses_fall_as_one_body() {
 /// from theta(0) = asin(0.5), theta'(0) = 0, by RK4.
 fn pendulum_angle(times: &[f64]) -> Vec<f64> {
     let (g, l) = (9.81f64, 1.0f64);
-    let f = |th: f64, om: f64| (om, -(g / l) * th.sin());
-    let h = 1e-5;
-    let (mut t, mut th, mut om) = (0.0f64, 0.5f64.asin(), 0.0f64);
-    let mut out = Vec::new();
-    for &tq in times {
-        while t < tq - 0.5 * h {
-            let k1 = f(th, om);
-            let k2 = f(th + 0.5 * h * k1.0, om + 0.5 * h * k1.1);
-            let k3 = f(th + 0.5 * h * k2.0, om + 0.5 * h * k2.1);
-            let k4 = f(th + h * k3.0, om + h * k3.1);
-            th += h / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
-            om += h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
-            t += h;
-        }
-        out.push(th);
-    }
-    out
+    rk4(
+        |_, y| [y[1], -(g / l) * y[0].sin()],
+        [0.5f64.asin(), 0.0],
+        times,
+        1e-5,
+    )
+    .iter()
+    .map(|y| y[0])
+    .collect()
 }
 
 #[test]
