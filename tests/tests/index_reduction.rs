@@ -150,6 +150,62 @@ fn der_of_an_expression_with_an_algebraic_unknown() {
 }
 
 #[test]
+fn events_and_checks_read_the_dummy_derivatives() {
+    // the joined masses fall as one body: der(x2) = -g t, x1 = 1 - g t²/2
+    let m = idiom("dae.hyd", "Dae.JoinedEvents");
+    let t = run(&m, &options(0.8, 0.01, 1e-8, 1e-10));
+    let t_half = (1.0f64 / 9.81).sqrt();
+    let a = t.last("a").expect("a");
+    assert!(
+        (a + 9.81 * t_half).abs() < 1e-5,
+        "a = {a} against {}",
+        -9.81 * t_half
+    );
+    // the reinit at x1 = -1 (t = sqrt(4/g) = 0.639) reverses v1 to half of
+    // -der(x2), which, the bodies joined, is v2 too
+    let (t_bounce, v_before) = ((4.0f64 / 9.81).sqrt(), -(4.0f64 * 9.81).sqrt());
+    let v1 = col(&t, "v1");
+    let (i, _) =
+        t.t.iter()
+            .enumerate()
+            .find(|(_, &ti)| ti > t_bounce + 0.01)
+            .expect("after the bounce");
+    let expected = -0.5 * v_before - 9.81 * (t.t[i] - t_bounce);
+    assert!(
+        (v1[i] - expected).abs() < 1e-5,
+        "v1 = {} against {expected}",
+        v1[i]
+    );
+}
+
+#[test]
+fn fixed_starts_of_dummies_initialise_free_states() {
+    let (m, flat) = compile(&idiom_library("dae.hyd"), "Dae.FreeState");
+    let r = flat.index_reduction.expect("reduced");
+    assert_eq!(r.start_equations, ["x1", "v1"]);
+    assert!(r.dropped_starts.is_empty());
+    let t = run(&m, &options(1.0, 0.5, 1e-8, 1e-10));
+    let (x2, xs) = (
+        col(&t, "x2"),
+        t.t.iter().map(|ti| 0.5 - 0.5 * 9.81 * ti * ti),
+    );
+    for (a, b) in x2.iter().zip(xs) {
+        assert!((a - b).abs() < 1e-6, "x2 = {a} against {b}");
+    }
+    // the pendulum: der(x), a state the reduction made, starts at vx's 0.3
+    let (m, flat) = compile(&idiom_library("dae.hyd"), "Dae.SwingingVelocity");
+    let r = flat.index_reduction.expect("reduced");
+    assert_eq!(r.states, ["x", "der(x)"]);
+    assert_eq!(r.start_equations, ["vx"]);
+    let t = run(&m, &options(0.5, 0.1, 1e-8, 1e-10));
+    let (vx, vy, x, y) = (col(&t, "vx"), col(&t, "vy"), col(&t, "x"), col(&t, "y"));
+    assert!((vx[0] - 0.3).abs() < 1e-9, "vx(0) = {}", vx[0]);
+    for i in 0..t.len() {
+        assert!((x[i] * vx[i] + y[i] * vy[i]).abs() < 1e-6);
+    }
+}
+
+#[test]
 fn contradicting_start_values_are_an_error_naming_both() {
     let mut lib = idiom_library("dae.hyd");
     let text = "model Contradiction\n  Dae.RigidMasses m(b(s_start = 2));\nend Contradiction;\n";

@@ -68,8 +68,12 @@ pub struct IndexReduction {
     pub states: Vec<String>,
     /// The dummy derivatives (names of the new algebraic variables).
     pub dummies: Vec<String>,
-    /// The variables whose `fixed` start value was dropped.
+    /// The variables whose `fixed` start value was dropped (checked
+    /// against the constraints at initialization).
     pub dropped_starts: Vec<String>,
+    /// The variables whose `fixed` start value became an initial equation
+    /// (for states the constraints involve that have no fixed start).
+    pub start_equations: Vec<String>,
 }
 
 /// One column of the structural problem.
@@ -101,6 +105,8 @@ struct Problem<'m> {
     eqs: Vec<Eq>,
     /// the variables whose `der` the model writes
     written_states: std::collections::HashSet<VarId>,
+    /// the variables a `reinit` sets
+    reinit: std::collections::HashSet<VarId>,
 }
 
 impl Problem<'_> {
@@ -253,13 +259,16 @@ impl Problem<'_> {
                             da,
                         )
                     } else {
-                        // a^b·(b'·log(a) + b·a'/a)
-                        mul(
-                            a_pow_b,
-                            add(
-                                mul(db, call(Bi::Log, (**a).clone())),
-                                div(mul((**b).clone(), da), (**a).clone()),
+                        // b·a^(b-1)·a' + a^b·log(a)·b' (no division by a,
+                        // which is 0 where a^b is 0)
+                        let _ = a_pow_b;
+                        let b1 = sub((**b).clone(), num(1.0));
+                        add(
+                            mul(
+                                mul((**b).clone(), Expr::bin(BinOp::Pow, (**a).clone(), b1)),
+                                da,
                             ),
+                            mul(mul(e.clone(), call(Bi::Log, (**a).clone())), db),
                         )
                     }
                 }
@@ -381,6 +390,7 @@ pub(crate) fn reduce(
         col_of: HashMap::new(),
         eqs: Vec::new(),
         written_states: Default::default(),
+        reinit: m.reinits.iter().map(|r| r.state).collect(),
     };
     for v in 0..n {
         if p.continuous(v) {
@@ -430,8 +440,10 @@ pub(crate) fn reduce(
         return Ok(None);
     }
     let dummy = dummy_derivatives(&p).map_err(|d| vec![d])?;
-    let Problem { cols, eqs, .. } = p;
-    Ok(Some(rewrite(m, n, &cols, eqs, &dummy)))
+    let Problem {
+        cols, col_of, eqs, ..
+    } = p;
+    Ok(Some(rewrite(m, n, &cols, &col_of, eqs, &dummy)))
 }
 
 /// Pantelides' algorithm on `p`: every equation matched to a highest
@@ -439,16 +451,28 @@ pub(crate) fn reduce(
 /// where an equation would be differentiated more than
 /// [`MAX_DIFFERENTIATIONS`] times (a singular system).
 fn pantelides(p: &mut Problem) -> Result<bool, Vec<Diagnostic>> {
-    let active = |p: &Problem| -> Vec<Vec<usize>> {
-        (0..p.eqs.len())
-            .map(|e| {
-                let mut cols = p.incidence(e);
-                cols.retain(|&c| p.cols[c].deriv.is_none());
-                cols
-            })
-            .collect()
-    };
-    let mut inc = active(p);
+    // the incidence restricted to the highest derivatives, kept up to date
+    // as columns get derivatives (each removed once, from the rows that
+    // hold it) and equations are added: linear in the model, not a new
+    // incidence after every differentiation
+    let mut inc: Vec<Vec<usize>> = Vec::with_capacity(p.eqs.len());
+    let mut rows_of: Vec<Vec<usize>> = vec![Vec::new(); p.cols.len()];
+    let add_row =
+        |p: &Problem, inc: &mut Vec<Vec<usize>>, rows_of: &mut Vec<Vec<usize>>, e: usize| {
+            let cols = p.incidence(e);
+            rows_of.resize(p.cols.len(), Vec::new());
+            for &c in &cols {
+                rows_of[c].push(e);
+            }
+            inc.push(
+                cols.into_iter()
+                    .filter(|&c| p.cols[c].deriv.is_none())
+                    .collect(),
+            );
+        };
+    for e in 0..p.eqs.len() {
+        add_row(p, &mut inc, &mut rows_of, e);
+    }
     let mut eq_of: Vec<Option<usize>> = vec![None; p.cols.len()];
     let mut var_of: Vec<Option<usize>> = vec![None; p.eqs.len()];
     let mut visited = Visited::new(p.cols.len());
@@ -459,7 +483,8 @@ fn pantelides(p: &mut Problem) -> Result<bool, Vec<Diagnostic>> {
             if augment(i, &inc, &mut eq_of, &mut var_of, &mut visited) {
                 break;
             }
-            let colored: Vec<usize> = (0..p.cols.len()).filter(|&c| visited.seen(c)).collect();
+            let mut colored: Vec<usize> = visited.visited().to_vec();
+            colored.sort_unstable();
             let mut rows = vec![i];
             rows.extend(colored.iter().filter_map(|&c| eq_of[c]));
             rows.sort_unstable();
@@ -470,10 +495,15 @@ fn pantelides(p: &mut Problem) -> Result<bool, Vec<Diagnostic>> {
             for &c in &colored {
                 let col = p.cols[c];
                 p.col(col.base, col.order + 1);
+                for &r in &rows_of[c] {
+                    inc[r].retain(|&x| x != c);
+                }
             }
             let mut derived = HashMap::new();
             for &l in &rows {
-                derived.insert(l, p.differentiate(l).map_err(|d| vec![d])?);
+                let d = p.differentiate(l).map_err(|d| vec![d])?;
+                add_row(p, &mut inc, &mut rows_of, d);
+                derived.insert(l, d);
             }
             eq_of.resize(p.cols.len(), None);
             var_of.resize(p.eqs.len(), None);
@@ -486,8 +516,7 @@ fn pantelides(p: &mut Problem) -> Result<bool, Vec<Diagnostic>> {
                 }
             }
             i = derived[&i];
-            inc = active(p);
-            visited = Visited::new(p.cols.len());
+            visited.grow(p.cols.len());
         }
     }
     Ok(true)
@@ -496,13 +525,19 @@ fn pantelides(p: &mut Problem) -> Result<bool, Vec<Diagnostic>> {
 /// How much a column should stay a true derivative (its variable below it
 /// a state): the lower, the sooner it is made a dummy. `never` first, then
 /// a derivative of a derivative (its variable below is one the compiler
-/// made), `avoid`, the default, `prefer`, `always`.
-fn keep_priority(p: &Problem, c: usize) -> u8 {
+/// made; among them by their variable's priority), `avoid`, the default,
+/// `prefer`, `always` (and a variable a `reinit` sets) last.
+fn keep_priority(p: &Problem, c: usize) -> (u8, u8) {
     let col = p.cols[c];
     let var = &p.m.vars[col.base];
-    match var.state_select {
+    // a variable that a `reinit` sets must stay a state, as `always`
+    let select = if p.reinit.contains(&col.base) {
+        Some(5)
+    } else {
+        var.state_select
+    };
+    let own = match select {
         Some(1) => 0,
-        _ if col.order >= 2 => 1,
         Some(2) => 2,
         Some(s) if s >= 4 => 2 * s,
         // default: a variable of the model that is a state as written
@@ -512,6 +547,13 @@ fn keep_priority(p: &Problem, c: usize) -> u8 {
             let written = p.written_states.contains(&col.base);
             4 + 2 * u8::from(written) + u8::from(var.fixed == Some(true))
         }
+    };
+    if col.order >= 2 && select != Some(1) {
+        // a derivative of a derivative: its variable below is one the
+        // reduction made; among them, by their base variable's priority
+        (1, own)
+    } else {
+        (own, 0)
     }
 }
 
@@ -535,9 +577,11 @@ fn dummy_derivatives(p: &Problem) -> Result<Vec<bool>, Diagnostic> {
         cands.sort_by_key(|&c| (keep_priority(p, c), c));
         // the transposed incidence: candidate -> rows containing it
         let mut inc_t: Vec<Vec<usize>> = vec![Vec::new(); cands.len()];
+        let cand_index: HashMap<usize, usize> =
+            cands.iter().enumerate().map(|(k, &c)| (c, k)).collect();
         for (j, &e) in rows.iter().enumerate() {
             for c in p.incidence(e) {
-                if let Some(k) = cands.iter().position(|&x| x == c) {
+                if let Some(&k) = cand_index.get(&c) {
                     inc_t[k].push(j);
                 }
             }
@@ -602,6 +646,7 @@ fn rewrite(
     m: &mut FlatModel,
     n: usize,
     cols: &[Col],
+    col_of: &HashMap<(VarId, usize), usize>,
     eqs: Vec<Eq>,
     dummy: &[bool],
 ) -> IndexReduction {
@@ -655,9 +700,7 @@ fn rewrite(
         if col.order == 1 {
             return Some(col.base);
         }
-        let b = cols
-            .iter()
-            .position(|x| x.base == col.base && x.order == col.order - 1)?;
+        let b = *col_of.get(&(col.base, col.order - 1))?;
         var_of_col.get(&b).copied()
     };
     let rep = |c: usize| -> Expr {
@@ -676,6 +719,11 @@ fn rewrite(
         })
     };
     let n_before = m.equations.len();
+    let eqs_origins: Vec<usize> = eqs
+        .iter()
+        .filter(|e| e.times == 0)
+        .map(|e| e.origin)
+        .collect();
     let mut times: HashMap<usize, usize> = HashMap::new();
     for eq in &eqs {
         let (l, r) = (subst(&eq.lhs), subst(&eq.rhs));
@@ -710,36 +758,54 @@ fn rewrite(
     }
     for (v, c) in defining {
         let Some(b) = below(c) else { continue };
-        let origin = m
-            .equations
-            .iter()
-            .find(|e| {
-                let mut hit = false;
-                for x in [&e.lhs, &e.rhs] {
-                    x.visit(&mut |s| hit |= *s == Expr::Var(v));
-                }
-                hit
-            })
-            .map(|e| e.origin.clone());
-        if let Some(origin) = origin {
-            m.equations.push(Equation {
-                lhs: Expr::Var(v),
-                rhs: Expr::Der(b),
-                origin,
-            });
-        }
+        // (the equation of the derivative's definition, at the declaration
+        // of the variable it derives from)
+        let origin = crate::flat::Origin {
+            kind: crate::flat::OriginKind::Equation,
+            component: String::new(),
+            span: m.vars[cols[c].base].span,
+        };
+        m.equations.push(Equation {
+            lhs: Expr::Var(v),
+            rhs: Expr::Der(b),
+            origin,
+        });
     }
     let mut diff: Vec<(usize, usize)> = times.into_iter().collect();
     diff.sort_unstable();
     report.differentiated = diff;
-    // the initial equations and the checks read the dummies too
+    // what reads `der(v)` outside the continuous equations reads the dummy
+    // where `v` is no longer a state: the initial equations, the discrete
+    // update's equations, the checks, the reinits and terminations
+    let rd = |e: &Expr| replace_der(e, col_of, dummy, &var_of_col);
+    let continuous_origins: std::collections::HashSet<usize> =
+        eqs_origins.iter().copied().collect();
+    for (i, eq) in m.equations.iter_mut().enumerate().take(n_before) {
+        if !continuous_origins.contains(&i) {
+            let (l, r) = (rd(&eq.lhs), rd(&eq.rhs));
+            eq.lhs = l;
+            eq.rhs = r;
+        }
+    }
     for eq in &mut m.initial_equations {
-        let (l, r) = (
-            replace_der(&eq.lhs, cols, dummy, &var_of_col),
-            replace_der(&eq.rhs, cols, dummy, &var_of_col),
-        );
+        let (l, r) = (rd(&eq.lhs), rd(&eq.rhs));
         eq.lhs = l;
         eq.rhs = r;
+    }
+    for a in &mut m.asserts {
+        a.condition = rd(&a.condition);
+        for part in &mut a.message {
+            if let MessagePart::Value(e, _) = part {
+                *e = rd(e);
+            }
+        }
+    }
+    for r in &mut m.reinits {
+        r.condition = rd(&r.condition);
+        r.value = rd(&r.value);
+    }
+    for t in &mut m.terminates {
+        t.condition = rd(&t.condition);
     }
     // which variables are states now
     let mut is_state = vec![false; m.vars.len()];
@@ -772,6 +838,21 @@ fn rewrite(
         .filter(|&v| is_state[v] && involved[v])
         .map(|v| m.vars[v].name.clone())
         .collect();
+    // `stateSelect = always` that the constraints overrule
+    for (c, col) in cols.iter().enumerate() {
+        let var = &m.vars[col.base];
+        if col.order == 1 && dummy[c] && var.state_select == Some(5) && !is_state[col.base] {
+            m.warnings.push(Diagnostic::warning(
+                format!(
+                    "`{}` has stateSelect = always, but the constraints leave fewer states than the variables that ask for it: index reduction made `{}` a dummy derivative",
+                    var.name,
+                    der_name(&var.name, 1)
+                ),
+                var.span,
+                "not a state",
+            ));
+        }
+    }
     // a fixed start of a variable that is no longer a state
     let mut dropped = Vec::new();
     for (c, col) in cols.iter().enumerate() {
@@ -783,6 +864,29 @@ fn rewrite(
             m.vars[v].fixed = None;
             dropped.push(v);
         }
+    }
+    // As many of them as the states the constraints involve have no fixed
+    // start of their own (a state the reduction made from a derivative has
+    // none) become initial equations `v = start`, as Modelica reads a fixed
+    // start: the initialization then determines those states from them.
+    // The rest are redundant: checked against the constraints.
+    let free = (0..m.vars.len())
+        .filter(|&v| is_state[v] && involved[v] && m.vars[v].fixed != Some(true))
+        .count();
+    let kept: Vec<VarId> = dropped.iter().copied().take(free).collect();
+    let dropped: Vec<VarId> = dropped.iter().copied().skip(free).collect();
+    for &v in &kept {
+        let var = &m.vars[v];
+        report.start_equations.push(var.name.clone());
+        m.initial_equations.push(Equation {
+            lhs: Expr::Var(v),
+            rhs: var.start.clone().unwrap_or(Expr::Num(0.0)),
+            origin: crate::flat::Origin {
+                kind: crate::flat::OriginKind::Equation,
+                component: String::new(),
+                span: var.span,
+            },
+        });
     }
     // one warning for them all, at each distinct declaration
     if let Some(&first) = dropped.first() {
@@ -852,10 +956,14 @@ fn rewrite(
                 MessagePart::Value(start.clone(), value_format()),
                 MessagePart::Text(", contradicts the value ".into()),
                 MessagePart::Value(Expr::Var(v), value_format()),
-                MessagePart::Text(format!(
-                    " that the constraints give it from the states index reduction chose ({}) and their start values",
-                    constrained.join(", ")
-                )),
+                MessagePart::Text(if constrained.is_empty() {
+                    " that the constraints give it (from time and the parameters)".to_string()
+                } else {
+                    format!(
+                        " that the constraints give it from the states index reduction chose ({}) and their start values",
+                        constrained.join(", ")
+                    )
+                }),
             ],
             level: AssertLevel::Error,
             kind: CheckKind::Initial(v),
@@ -883,10 +991,15 @@ fn value_format() -> Format {
 
 /// `der(v)` in an initial equation, where `(v, 1)` became a dummy: the
 /// dummy's variable.
-fn replace_der(e: &Expr, cols: &[Col], dummy: &[bool], var_of_col: &HashMap<usize, VarId>) -> Expr {
+fn replace_der(
+    e: &Expr,
+    col_of: &HashMap<(VarId, usize), usize>,
+    dummy: &[bool],
+    var_of_col: &HashMap<usize, VarId>,
+) -> Expr {
     e.replace(&|s| match s {
         Expr::Der(v) => {
-            let c = cols.iter().position(|x| x.base == *v && x.order == 1)?;
+            let c = *col_of.get(&(*v, 1))?;
             if dummy[c] {
                 var_of_col.get(&c).map(|&d| Expr::Var(d))
             } else {

@@ -414,8 +414,18 @@ fn tear_derivatives(
     eqs: &[(usize, Expr, Expr)],
     matched: &dyn Fn(usize) -> Option<Unknown>,
 ) -> Vec<(usize, Unknown, Expr)> {
-    let block_unknowns: Vec<Unknown> = block.iter().filter_map(|&e| matched(e)).collect();
-    let reads_block = |x: &Expr| count_where(x, &|s| block_unknowns.iter().any(|&u| is(u, s))) > 0;
+    let block_unknowns: std::collections::HashSet<Unknown> =
+        block.iter().filter_map(|&e| matched(e)).collect();
+    let as_unknown = |s: &Expr| match s {
+        Expr::Var(v) => Some(Unknown::Var(*v)),
+        Expr::Der(v) => Some(Unknown::Der(*v)),
+        _ => None,
+    };
+    let reads_block = |x: &Expr| {
+        count_where(x, &|s| {
+            as_unknown(s).is_some_and(|u| block_unknowns.contains(&u))
+        }) > 0
+    };
     let mut candidates: Vec<(usize, Unknown, Expr)> = Vec::new();
     for &e in block {
         let Some(u @ Unknown::Der(_)) = matched(e) else {
@@ -433,20 +443,43 @@ fn tear_derivatives(
             candidates.push((e, u, value));
         }
     }
-    // order: a candidate whose value reads no candidate not yet placed
-    let mut placed: Vec<(usize, Unknown, Expr)> = Vec::new();
-    loop {
-        let ready = candidates.iter().position(|(_, u, value)| {
-            !candidates
-                .iter()
-                .any(|(_, w, _)| w != u && count(*w, value) > 0)
+    // order (Kahn): a candidate after the candidates its value reads; one
+    // in a cycle of them is left out (it stays an unknown of the loop)
+    let index: HashMap<Unknown, usize> = candidates
+        .iter()
+        .enumerate()
+        .map(|(k, c)| (c.1, k))
+        .collect();
+    let mut readers: Vec<Vec<usize>> = vec![Vec::new(); candidates.len()];
+    let mut pending = vec![0usize; candidates.len()];
+    for (k, (_, _, value)) in candidates.iter().enumerate() {
+        let mut reads: Vec<usize> = Vec::new();
+        value.visit(&mut |s| {
+            if let Some(&j) = as_unknown(s).and_then(|w| index.get(&w)) {
+                if j != k && !reads.contains(&j) {
+                    reads.push(j);
+                }
+            }
         });
-        match ready {
-            Some(k) => placed.push(candidates.remove(k)),
-            None => break,
+        pending[k] = reads.len();
+        for j in reads {
+            readers[j].push(k);
         }
     }
-    placed
+    let mut ready: Vec<usize> = (0..candidates.len()).filter(|&k| pending[k] == 0).collect();
+    ready.reverse();
+    let mut order = Vec::new();
+    while let Some(k) = ready.pop() {
+        order.push(k);
+        for &r in &readers[k] {
+            pending[r] -= 1;
+            if pending[r] == 0 {
+                ready.push(r);
+            }
+        }
+    }
+    let mut slots: Vec<Option<(usize, Unknown, Expr)>> = candidates.into_iter().map(Some).collect();
+    order.into_iter().filter_map(|k| slots[k].take()).collect()
 }
 
 /// The discrete variables, their update in order, and which flat
@@ -714,6 +747,8 @@ fn check_reinits(m: &FlatModel, is_state: &dyn Fn(VarId) -> bool) -> Result<(), 
 pub(crate) struct Visited {
     stamp: Vec<u32>,
     now: u32,
+    /// the columns of the current search, in the order visited
+    list: Vec<usize>,
 }
 
 impl Visited {
@@ -721,10 +756,19 @@ impl Visited {
         Self {
             stamp: vec![0; n],
             now: 0,
+            list: Vec::new(),
+        }
+    }
+
+    /// Room for `n` columns (new ones unvisited).
+    pub(crate) fn grow(&mut self, n: usize) {
+        if n > self.stamp.len() {
+            self.stamp.resize(n, 0);
         }
     }
 
     fn next_search(&mut self) {
+        self.list.clear();
         self.now = self.now.wrapping_add(1);
         if self.now == 0 {
             self.stamp.fill(0);
@@ -738,6 +782,12 @@ impl Visited {
 
     fn visit(&mut self, c: usize) {
         self.stamp[c] = self.now;
+        self.list.push(c);
+    }
+
+    /// The columns the last search visited.
+    pub(crate) fn visited(&self) -> &[usize] {
+        &self.list
     }
 }
 
@@ -952,12 +1002,12 @@ fn singular(
     let via = fixed_state.filter(|_| !only_states);
     let message = if only_states {
         format!(
-            "the model `{}` has an index higher than 1: an equation constrains states only",
+            "the model `{}` is singular: an equation constrains states only, and index reduction, which differentiates such constraints, finds no regular system",
             m.name
         )
     } else if let Some(v) = via {
         format!(
-            "the model `{}` has an index higher than 1: the state `{}` is fixed by an equation, through aliases or algebraic unknowns",
+            "the model `{}` is singular: the state `{}` is fixed by an equation, through aliases or algebraic unknowns, and index reduction finds no regular system",
             m.name, m.vars[v].name
         )
     } else {
@@ -982,8 +1032,9 @@ fn singular(
     }
     if only_states {
         help.push(
-            "an equation between states only is a constraint of higher index, which hydro does not reduce yet: \
-             remove a state (drop a `der`) or relax the constraint"
+            "an equation between states only is a constraint of higher index; differentiating it (Pantelides) \
+             still leaves equations without unknowns here, so the equations over-determine some unknowns whatever \
+             is differentiated: remove an equation or a state (drop a `der`), or relax the constraint"
                 .to_string(),
         );
     }
@@ -1003,16 +1054,17 @@ fn singular(
     if let Some((v, _)) = chain {
         help.push(format!(
             "`{}` is a state only because a `der` of an expression holding it was expanded by the chain rule; \
-             another equation determines `{}`, so the system is of higher index, which hydro does not reduce yet: \
-             write that `der` in terms of the states",
+             another equation determines `{}`, so the system is of higher index, and index reduction finds no \
+             regular system: write that `der` in terms of the states",
             m.vars[v].name, m.vars[v].name
         ));
     }
     if let Some(v) = via {
         let block_text = eq_texts(block);
         help.push(format!(
-            "what fixes `{}`: {}; a constraint of higher index, which hydro does not reduce yet: \
-             remove a state (drop a `der`) or relax the constraint",
+            "what fixes `{}`: {}; a constraint of higher index, which index reduction cannot make regular here \
+             (the equations over-determine some unknowns whatever is differentiated): remove an equation or a \
+             state (drop a `der`), or relax the constraint",
             m.vars[v].name,
             block_text.join(", ")
         ));

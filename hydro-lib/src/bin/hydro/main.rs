@@ -418,6 +418,12 @@ fn check_model(path: &std::path::Path, name: &str, dirs: &[PathBuf], color: bool
             "    dummy derivatives: {}\n",
             r.dummies.join(", ")
         ));
+        if !r.start_equations.is_empty() {
+            t.push_str(&format!(
+                "    fixed start values kept as initial equations (for states without one): {}\n",
+                r.start_equations.join(", ")
+            ));
+        }
         if !r.dropped_starts.is_empty() {
             t.push_str(&format!(
                 "    fixed start values the constraints determine (checked at initialization): {}\n",
