@@ -114,3 +114,16 @@ pub fn rk4<const N: usize>(
     }
     out
 }
+
+/// The largest difference of `name` between `a` and the reference `b` at
+/// their common output instants, relative to the variable's range in `b`.
+pub fn range_deviation(a: &Trajectory, b: &Trajectory, name: &str) -> f64 {
+    let (ca, cb) = (col(a, name), col(b, name));
+    let lo = cb.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = cb.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let range = (hi - lo).max(1e-12);
+    ca.iter()
+        .zip(&cb)
+        .map(|(x, y)| (x - y).abs() / range)
+        .fold(0.0, f64::max)
+}

@@ -172,18 +172,7 @@ fn compare(name: &str, m: &InterpretedModel, spec: &LiftingSystem) {
     }
     for j in 0..spec.n_states() {
         let var = spec.state_name(j);
-        let (ca, cb) = (
-            a.column(var).expect("compiled has it"),
-            b.column(var).expect("spec has it"),
-        );
-        let lo = cb.iter().copied().fold(f64::INFINITY, f64::min);
-        let hi = cb.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let range = (hi - lo).max(1e-12);
-        let worst = ca
-            .iter()
-            .zip(&cb)
-            .map(|(x, y)| (x - y).abs() / range)
-            .fold(0.0, f64::max);
+        let worst = hydro_tests::harness::range_deviation(&a, &b, var);
         assert!(
             worst < 1e-4,
             "{name}: {var} differs by {worst:e} of its range"

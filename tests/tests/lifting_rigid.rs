@@ -8,7 +8,7 @@
 //! `tests/src/platform_spec.rs`), through both backends.
 
 use hydro::{Model, SimulationOptions, Trajectory};
-use hydro_tests::harness::{both, col, run, system};
+use hydro_tests::harness::{both, col, range_deviation, run, system};
 use hydro_tests::lifting_spec::{LiftingSystem, RigidLiftingSystem};
 use hydro_tests::platform_spec::RigidPlatform4;
 
@@ -19,17 +19,19 @@ fn options(rtol: f64) -> SimulationOptions {
     hydro_tests::harness::options(5.0, 0.01, rtol, rtol * 1e-2)
 }
 
-/// The largest difference of `name` between `a` and `b`, relative to its
-/// range in `b`.
-fn worst(a: &Trajectory, b: &Trajectory, name: &str) -> f64 {
-    let (ca, cb) = (col(a, name), col(b, name));
-    let lo = cb.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = cb.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let range = (hi - lo).max(1e-12);
-    ca.iter()
-        .zip(&cb)
-        .map(|(x, y)| (x - y).abs() / range)
-        .fold(0.0, f64::max)
+/// Each of `names` in `a` agrees with the hand-reduced run `s` at rtol
+/// `rtol`, relative to its range.
+fn agrees(a: &Trajectory, s: &Trajectory, rtol: f64, names: &[&str]) {
+    assert_eq!(a.len(), s.len());
+    let bound = if rtol >= 1e-4 { 0.02 } else { 2e3 * rtol };
+    for &name in names {
+        let w = range_deviation(a, s, name);
+        eprintln!("rtol {rtol:e}: {name} {w:.2e}");
+        assert!(
+            w < bound,
+            "rtol {rtol}: {name} differs by {w:.2e} of its range"
+        );
+    }
 }
 
 #[test]
@@ -58,7 +60,6 @@ fn fig16_rigid_agrees_with_the_hand_reduced_formulation() {
         let opts = options(rtol);
         let a = both(&native, &interp, &opts);
         let s = run(&spec, &opts);
-        assert_eq!(a.len(), s.len());
         let names = [
             "supply.p",
             "divider.xs",
@@ -68,15 +69,7 @@ fn fig16_rigid_agrees_with_the_hand_reduced_formulation() {
             "cylB.x",
             "beam.theta",
         ];
-        let bound = if rtol >= 1e-4 { 0.02 } else { 2e3 * rtol };
-        for name in names {
-            let w = worst(&a, &s, name);
-            eprintln!("rtol {rtol:e}: {name} {w:.2e}");
-            assert!(
-                w < bound,
-                "rtol {rtol}: {name} differs by {w:.2e} of its range"
-            );
-        }
+        agrees(&a, &s, rtol, &names);
         // the rods carry the beam, and the tilt is the positioning error
         let (xa, xb) = (col(&a, "cylA.x"), col(&a, "cylB.x"));
         let (err, tilt) = (col(&a, "positioningError"), col(&a, "beam.tilt"));
@@ -131,25 +124,21 @@ fn platform4_rigid_agrees_with_the_hand_reduced_formulation() {
         let opts = options(rtol);
         let a = both(&native, &interp, &opts);
         let s = run(&spec, &opts);
-        assert_eq!(a.len(), s.len());
-        let bound = if rtol >= 1e-4 { 0.02 } else { 2e3 * rtol };
-        for name in [
-            "supply.p",
-            "line[1].p",
-            "divider[2].xs",
-            "cyl[1].p",
-            "cyl[4].p",
-            "cyl[1].x",
-            "cyl[4].x",
-            "platform.theta",
-            "platform.phi",
-        ] {
-            let w = worst(&a, &s, name);
-            eprintln!("rtol {rtol:e}: {name} {w:.2e}");
-            assert!(
-                w < bound,
-                "rtol {rtol}: {name} differs by {w:.2e} of its range"
-            );
-        }
+        agrees(
+            &a,
+            &s,
+            rtol,
+            &[
+                "supply.p",
+                "line[1].p",
+                "divider[2].xs",
+                "cyl[1].p",
+                "cyl[4].p",
+                "cyl[1].x",
+                "cyl[4].x",
+                "platform.theta",
+                "platform.phi",
+            ],
+        );
     }
 }

@@ -249,28 +249,18 @@ impl Problem<'_> {
                     div(mul((**a).clone(), self.derivative(b)?), sq((**b).clone())),
                 ),
                 BinOp::Pow => {
+                    // b·a^(b-1)·a' + a^b·log(a)·b' (no division by a, which
+                    // is 0 where a^b is 0; the second term drops out with
+                    // a constant exponent, b' = 0)
                     let (da, db) = (self.derivative(a)?, self.derivative(b)?);
-                    let a_pow_b = e.clone();
-                    if super::constant_value(&db) == Some(0.0) {
-                        // b·a^(b-1)·a'
-                        let b1 = sub((**b).clone(), num(1.0));
+                    let b1 = sub((**b).clone(), num(1.0));
+                    add(
                         mul(
                             mul((**b).clone(), Expr::bin(BinOp::Pow, (**a).clone(), b1)),
                             da,
-                        )
-                    } else {
-                        // b·a^(b-1)·a' + a^b·log(a)·b' (no division by a,
-                        // which is 0 where a^b is 0)
-                        let _ = a_pow_b;
-                        let b1 = sub((**b).clone(), num(1.0));
-                        add(
-                            mul(
-                                mul((**b).clone(), Expr::bin(BinOp::Pow, (**a).clone(), b1)),
-                                da,
-                            ),
-                            mul(mul(e.clone(), call(Bi::Log, (**a).clone())), db),
-                        )
-                    }
+                        ),
+                        mul(mul(e.clone(), call(Bi::Log, (**a).clone())), db),
+                    )
                 }
                 BinOp::Or
                 | BinOp::And
@@ -719,7 +709,7 @@ fn rewrite(
         })
     };
     let n_before = m.equations.len();
-    let eqs_origins: Vec<usize> = eqs
+    let continuous_origins: std::collections::HashSet<usize> = eqs
         .iter()
         .filter(|e| e.times == 0)
         .map(|e| e.origin)
@@ -734,18 +724,13 @@ fn rewrite(
             let t = times.entry(eq.origin).or_insert(0);
             *t = (*t).max(eq.times);
             let origin = m.equations[eq.origin].origin.clone();
+            let power = if eq.times > 1 {
+                format!("^{}", eq.times)
+            } else {
+                String::new()
+            };
             report.equations.push(format!(
-                "d{}/dt{}: {} = {}",
-                if eq.times > 1 {
-                    format!("^{}", eq.times)
-                } else {
-                    String::new()
-                },
-                if eq.times > 1 {
-                    format!("^{}", eq.times)
-                } else {
-                    String::new()
-                },
+                "d{power}/dt{power}: {} = {}",
                 m.expr_text(&l),
                 m.expr_text(&r)
             ));
@@ -760,11 +745,7 @@ fn rewrite(
         let Some(b) = below(c) else { continue };
         // (the equation of the derivative's definition, at the declaration
         // of the variable it derives from)
-        let origin = crate::flat::Origin {
-            kind: crate::flat::OriginKind::Equation,
-            component: String::new(),
-            span: m.vars[cols[c].base].span,
-        };
+        let origin = at(m.vars[cols[c].base].span);
         m.equations.push(Equation {
             lhs: Expr::Var(v),
             rhs: Expr::Der(b),
@@ -778,8 +759,6 @@ fn rewrite(
     // where `v` is no longer a state: the initial equations, the discrete
     // update's equations, the checks, the reinits and terminations
     let rd = |e: &Expr| replace_der(e, col_of, dummy, &var_of_col);
-    let continuous_origins: std::collections::HashSet<usize> =
-        eqs_origins.iter().copied().collect();
     for (i, eq) in m.equations.iter_mut().enumerate().take(n_before) {
         if !continuous_origins.contains(&i) {
             let (l, r) = (rd(&eq.lhs), rd(&eq.rhs));
@@ -881,11 +860,7 @@ fn rewrite(
         m.initial_equations.push(Equation {
             lhs: Expr::Var(v),
             rhs: var.start.clone().unwrap_or(Expr::Num(0.0)),
-            origin: crate::flat::Origin {
-                kind: crate::flat::OriginKind::Equation,
-                component: String::new(),
-                span: var.span,
-            },
+            origin: at(var.span),
         });
     }
     // one warning for them all, at each distinct declaration
@@ -967,15 +942,20 @@ fn rewrite(
             ],
             level: AssertLevel::Error,
             kind: CheckKind::Initial(v),
-            origin: crate::flat::Origin {
-                kind: crate::flat::OriginKind::Equation,
-                component: String::new(),
-                span: var.span,
-            },
+            origin: at(var.span),
             location: String::new(),
         });
     }
     report
+}
+
+/// The origin of what the reduction adds for a variable: its declaration.
+fn at(span: crate::source::Span) -> crate::flat::Origin {
+    crate::flat::Origin {
+        kind: crate::flat::OriginKind::Equation,
+        component: String::new(),
+        span,
+    }
 }
 
 /// Six significant digits, as `String(x)`.
@@ -989,8 +969,8 @@ fn value_format() -> Format {
     }
 }
 
-/// `der(v)` in an initial equation, where `(v, 1)` became a dummy: the
-/// dummy's variable.
+/// `der(v)` outside the continuous equations, where `(v, 1)` became a
+/// dummy: the dummy's variable.
 fn replace_der(
     e: &Expr,
     col_of: &HashMap<(VarId, usize), usize>,

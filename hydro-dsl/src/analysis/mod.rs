@@ -27,6 +27,17 @@ pub enum Unknown {
     Der(VarId),
 }
 
+impl Unknown {
+    /// The unknown an expression names (`x` or `der(x)`), if it names one.
+    pub fn of(e: &Expr) -> Option<Unknown> {
+        match e {
+            Expr::Var(v) => Some(Unknown::Var(*v)),
+            Expr::Der(v) => Some(Unknown::Der(*v)),
+            _ => None,
+        }
+    }
+}
+
 /// One step of the sorted system.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Step {
@@ -255,12 +266,7 @@ fn sort(m: &FlatModel) -> Result<Sorted, Vec<Diagnostic>> {
             let mut cols = Vec::new();
             for x in [l, r] {
                 x.visit(&mut |s| {
-                    let u = match s {
-                        Expr::Var(v) => Some(Unknown::Var(*v)),
-                        Expr::Der(v) => Some(Unknown::Der(*v)),
-                        _ => None,
-                    };
-                    if let Some(c) = u.and_then(|u| col.get(&u)) {
+                    if let Some(c) = Unknown::of(s).and_then(|u| col.get(&u)) {
                         cols.push(*c);
                     }
                 });
@@ -416,14 +422,9 @@ fn tear_derivatives(
 ) -> Vec<(usize, Unknown, Expr)> {
     let block_unknowns: std::collections::HashSet<Unknown> =
         block.iter().filter_map(|&e| matched(e)).collect();
-    let as_unknown = |s: &Expr| match s {
-        Expr::Var(v) => Some(Unknown::Var(*v)),
-        Expr::Der(v) => Some(Unknown::Der(*v)),
-        _ => None,
-    };
     let reads_block = |x: &Expr| {
         count_where(x, &|s| {
-            as_unknown(s).is_some_and(|u| block_unknowns.contains(&u))
+            Unknown::of(s).is_some_and(|u| block_unknowns.contains(&u))
         }) > 0
     };
     let mut candidates: Vec<(usize, Unknown, Expr)> = Vec::new();
@@ -455,7 +456,7 @@ fn tear_derivatives(
     for (k, (_, _, value)) in candidates.iter().enumerate() {
         let mut reads: Vec<usize> = Vec::new();
         value.visit(&mut |s| {
-            if let Some(&j) = as_unknown(s).and_then(|w| index.get(&w)) {
+            if let Some(&j) = Unknown::of(s).and_then(|w| index.get(&w)) {
                 if j != k && !reads.contains(&j) {
                     reads.push(j);
                 }

@@ -746,9 +746,9 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                         // and smaller steps: z may sit off g = 0 (see
                         // reproject_algebraic); re-solve it by the damped
                         // Newton method with its line search and restart
+                        // (reload_order1 evaluates a fresh Jacobian there)
                         self.reproject_algebraic();
                         self.reload_order1(0.25 * self.h)?;
-                        self.force_new_jacobian();
                     } else if !self.jac_fresh && last_failure != Failure::NonFinite {
                         // a new Jacobian (and LU) at the same step size
                         self.force_new_jacobian();
@@ -870,7 +870,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         Ok(())
     }
 
-    /// `D[1] = h·y'` from `f` in `fbuf` (evaluated at `(t, D[0])`) for the
+    /// `D[1] = h·y'` from `[f; g]` in `fbuf` (evaluated at `(t, D[0])`) for the
     /// states and, for a DAE, from [`algebraic_rate`] for the algebraic
     /// unknowns (with a fresh Jacobian, which the first step then uses).
     fn load_first_difference(&mut self, h: f64) {
@@ -885,16 +885,18 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.have_jac = true;
         self.jac_fresh = true;
         self.jac_age = 0;
+        // (a factorization of the iteration matrix is of the old Jacobian)
+        self.lu_c = f64::NAN;
         let rate = algebraic_rate(
             self.model,
             &self.modes,
             self.t,
             &self.d[..nn],
-            &self.fbuf[..n],
+            &self.fbuf,
             &self.jac,
             h,
         );
-        self.stats.f_evals += 2;
+        self.stats.f_evals += 1;
         if let Some(zp) = rate {
             for (i, v) in zp.iter().enumerate() {
                 self.d[nn + n + i] = h * v;

@@ -343,7 +343,7 @@ pub fn initial_step<M: Model>(
 
 /// The derivative of the algebraic unknowns, `z' = −g_z⁻¹ (g_x·x' + g_t)`,
 /// from the total derivative of `0 = g(t, x, z)` along the solution, with
-/// `x' = f` in `dx`, the Jacobian `jac` of `[f; g]` by `[x; z]` at
+/// `[f; g]` at `(t, y)` in `fg` (`x' = f`), the Jacobian `jac` of `[f; g]` by `[x; z]` at
 /// `(t, y)` and `g_t` by a forward difference in `t`. A multistep method
 /// needs it in its starting history: with `z' = 0` the predictor is only
 /// of order 0 in `z`, and an algebraic unknown that moves from `t0` on (a
@@ -356,7 +356,7 @@ pub fn algebraic_rate<M: Model>(
     modes: &[bool],
     t: f64,
     y: &[f64],
-    dx: &[f64],
+    fg: &[f64],
     jac: &DMatrix<f64>,
     h: f64,
 ) -> Option<Vec<f64>> {
@@ -366,9 +366,8 @@ pub fn algebraic_rate<M: Model>(
         return Some(Vec::new());
     }
     let (x, z) = y.split_at(n);
-    let (mut f0, mut g0) = (vec![0.0; n], vec![0.0; nz]);
+    let (dx, g0) = fg.split_at(n);
     let (mut f1, mut g1) = (vec![0.0; n], vec![0.0; nz]);
-    model.eval(t, x, z, modes, &mut f0, &mut g0);
     let dt = 1e-7 * t.abs().max(h.abs()).max(f64::MIN_POSITIVE.sqrt());
     model.eval(t + dt, x, z, modes, &mut f1, &mut g1);
     let mut rhs = nalgebra::DVector::zeros(nz);
