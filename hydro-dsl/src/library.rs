@@ -468,6 +468,7 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-mod builtin {
+/// The built-in library's sources, embedded at build time.
+pub mod builtin {
     include!(concat!(env!("OUT_DIR"), "/builtin_library.rs"));
 }

@@ -13,3 +13,7 @@ pub use solver::{Method, SolverError, SolverOptions, Stats, Tolerance};
 #[cfg(feature = "cli")]
 pub mod cli;
 pub mod interpreted;
+#[cfg(feature = "cli")]
+pub mod plot;
+#[cfg(feature = "cli")]
+pub mod sweep;

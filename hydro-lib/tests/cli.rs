@@ -2,37 +2,23 @@
 //! on the repository's models. Simulations are kept short.
 #![cfg(feature = "cli")]
 
+mod common;
+use common::{Out, MODEL};
+
 use std::path::PathBuf;
 
 use assert_cmd::Command;
-
-const MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/lifting_system.hyd");
 
 fn hydro() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hydro"))
 }
 
-struct Out {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
 fn run(cmd: &mut Command) -> Out {
-    let o = cmd.output().expect("the hydro binary runs");
-    Out {
-        code: o.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&o.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
-    }
+    cmd.output().expect("the hydro binary runs").into()
 }
 
-/// A fresh scratch directory for one test.
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hydro-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("scratch directory");
-    d
+    common::scratch("cli", name)
 }
 
 fn rows(csv: &str) -> Vec<Vec<String>> {
@@ -418,7 +404,7 @@ fn help_has_examples() {
     assert!(o
         .stdout
         .contains("hydro simulate models/lifting_system.hyd"));
-    for cmd in ["check", "flatten", "simulate", "plot", "sweep"] {
+    for cmd in ["check", "flatten", "simulate", "plot", "sweep", "merge"] {
         let o = run(hydro().args([cmd, "--help"]));
         assert_eq!(o.code, 0, "{cmd}");
         assert!(o.stdout.contains("Example"), "{cmd} --help has no example");

@@ -20,7 +20,7 @@ use hydro::Model;
     name = "hydro-native",
     version,
     about = "Simulate a model of the models crate natively and write the CSV of `hydro simulate`",
-    after_help = "Models: LiftingSystem, Fig16, Fig17, Platform4\n\nExample:\n  hydro-native --model Fig16 --out fig16-native.csv --stats\n  hydro simulate models/lifting_system.hyd --model Fig16 --out fig16.csv   # the same, interpreted"
+    after_help = "Models: LiftingSystem, Fig16, Fig17, Platform4\n\n`hydro-native sweep --model M …` runs a sweep natively, with the options and the table of `hydro sweep` (see `hydro-native sweep --help`).\n\nExample:\n  hydro-native --model Fig16 --out fig16-native.csv --stats\n  hydro simulate models/lifting_system.hyd --model Fig16 --out fig16.csv   # the same, interpreted"
 )]
 struct Args {
     /// The model: LiftingSystem, Fig16, Fig17 or Platform4.
@@ -82,27 +82,92 @@ fn run<M: Model>(mut model: M, experiment: Experiment, a: &Args) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn main() -> ExitCode {
-    let a = Args::parse();
-    match a.model.as_str() {
-        "LiftingSystem" => run(
-            models::LiftingSystem::default(),
-            models::LiftingSystem::EXPERIMENT,
-            &a,
-        ),
-        "Fig16" => run(models::Fig16::default(), models::Fig16::EXPERIMENT, &a),
-        "Fig17" => run(models::Fig17::default(), models::Fig17::EXPERIMENT, &a),
-        "Platform4" => run(
-            models::Platform4::default(),
-            models::Platform4::EXPERIMENT,
-            &a,
-        ),
-        other => {
-            say(&format!(
-                "error: no native model `{other}`; the native models are {}",
-                models::NATIVE_MODELS.join(", ")
-            ));
+/// `hydro-native sweep`: the sweep of `hydro sweep`, on a native model.
+#[derive(Parser)]
+#[command(
+    name = "hydro-native sweep",
+    version,
+    about = "Run a parameter study or a Monte Carlo study of a native model: the options and the table of `hydro sweep`",
+    after_help = "Models: LiftingSystem, Fig16, Fig17, Platform4\n\nExample:\n  hydro-native sweep --model Fig16 --sample 'F_A=uniform(40e3,80e3)' --samples 1000 \\\n    --metric 'max(abs(cylA.x - cylB.x))' --shard 0/4 --out part-0.csv\n\nParts of native and of interpreted sweeps do not merge: their last digits differ."
+)]
+struct SweepCli {
+    /// The model: LiftingSystem, Fig16, Fig17 or Platform4.
+    #[arg(long)]
+    model: String,
+    #[command(flatten)]
+    sweep: hydro::sweep::SweepOpts,
+}
+
+/// The sources a native model was compiled from, for the fingerprint of its
+/// sweeps: the built-in library and the system model's file.
+fn native_identity(model: &str) -> Vec<(&'static str, Vec<u8>)> {
+    let file = if model == "Platform4" {
+        include_str!("../../platform4.hyd")
+    } else {
+        include_str!("../../lifting_system.hyd")
+    };
+    let mut id = vec![("engine", b"native".to_vec())];
+    for (_, text) in hydro::dsl::library::builtin::BUILTIN {
+        id.push(("source", text.as_bytes().to_vec()));
+    }
+    id.push(("source", file.as_bytes().to_vec()));
+    id
+}
+
+fn sweep<M: Model + Clone + Sync>(mut model: M, experiment: Experiment, a: &SweepCli) -> ExitCode {
+    if let Err(msg) = apply_sets(&mut model, &a.model, &a.sweep.run.set, &[]) {
+        say(&format!("error: {msg}"));
+        return ExitCode::from(1);
+    }
+    let make = || model.clone();
+    let subject = hydro::sweep::Subject {
+        model: &model,
+        make: &make,
+        name: &a.model,
+        identity: native_identity(&a.model),
+        experiment: &experiment,
+    };
+    match hydro::sweep::run_study(&subject, &a.sweep) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            say(&format!("error: {msg}"));
             ExitCode::from(1)
         }
     }
+}
+
+/// Call `$run(model, experiment, $args)` with the native model named `$name`.
+macro_rules! with_native_model {
+    ($name:expr, $run:ident, $args:expr) => {
+        match $name {
+            "LiftingSystem" => $run(
+                models::LiftingSystem::default(),
+                models::LiftingSystem::EXPERIMENT,
+                $args,
+            ),
+            "Fig16" => $run(models::Fig16::default(), models::Fig16::EXPERIMENT, $args),
+            "Fig17" => $run(models::Fig17::default(), models::Fig17::EXPERIMENT, $args),
+            "Platform4" => $run(
+                models::Platform4::default(),
+                models::Platform4::EXPERIMENT,
+                $args,
+            ),
+            other => {
+                say(&format!(
+                    "error: no native model `{other}`; the native models are {}",
+                    models::NATIVE_MODELS.join(", ")
+                ));
+                ExitCode::from(1)
+            }
+        }
+    };
+}
+
+fn main() -> ExitCode {
+    if std::env::args_os().nth(1).is_some_and(|a| a == "sweep") {
+        let a = SweepCli::parse_from(std::env::args_os().skip(1));
+        return with_native_model!(a.model.as_str(), sweep, &a);
+    }
+    let a = Args::parse();
+    with_native_model!(a.model.as_str(), run, &a)
 }

@@ -26,13 +26,11 @@ macro_rules! out_raw {
         let _ = write!(std::io::stdout(), $($t)*);
     }};
 }
-mod metric;
-mod plot;
-mod sweep;
+use hydro::plot;
 
 use hydro::cli::{
-    apply_sets, model_output_names, out_file, select_columns, settable_parameter,
-    simulate_with_progress, simulation_options, structural_sets, write_csv, write_text, RunArgs,
+    apply_sets, model_output_names, out_file, select_columns, simulate_with_progress,
+    simulation_options, structural_sets, write_csv, write_text, RunArgs,
 };
 
 use hydro::dsl::{check, diagnostic, flatten, syntax, SourceMap};
@@ -123,11 +121,32 @@ enum Command {
     /// comparisons, if-then-else, abs, sqrt, exp, log, log10, sin, cos, tan,
     /// sign, min, max, atan2). Runs use all cores (RAYON_NUM_THREADS to
     /// change that); the table is the same for a given seed whatever the
-    /// thread count.
+    /// thread count. On a cluster, `--shard K/N` (or `--shard auto` in a Slurm
+    /// job array or a Kubernetes Indexed Job) runs one shard of the runs into
+    /// a part file that resumes when rerun; `hydro merge` joins the parts into
+    /// this same table (docs/cluster.md).
     #[command(
-        after_help = "Examples:\n  hydro sweep models/lifting_system.hyd --model Fig16 --vary F_A=40e3:80e3:5 \\\n    --metric 'max(abs(cylA.x - cylB.x))' --metric 'final(cylA.x)' --out sweep.csv --plot sweep.svg\n  hydro sweep models/lifting_system.hyd --model Fig16 --sample 'F_A=uniform(40e3,80e3)' \\\n    --sample 'F_B=uniform(40e3,80e3)' --samples 50 --seed 7 --metric 'max(abs(cylA.x - cylB.x))'"
+        after_help = "Examples:\n  hydro sweep models/lifting_system.hyd --model Fig16 --vary F_A=40e3:80e3:5 \\\n    --metric 'max(abs(cylA.x - cylB.x))' --metric 'final(cylA.x)' --out sweep.csv --plot sweep.svg\n  hydro sweep models/lifting_system.hyd --model Fig16 --sample 'F_A=uniform(40e3,80e3)' \\\n    --sample 'F_B=uniform(40e3,80e3)' --samples 50 --seed 7 --metric 'max(abs(cylA.x - cylB.x))'\n  hydro sweep models/lifting_system.hyd --model Fig16 --sample 'F_A=uniform(40e3,80e3)' --samples 1000 \\\n    --metric 'max(abs(cylA.x - cylB.x))' --shard auto --out parts/part-$SLURM_ARRAY_TASK_ID.csv"
     )]
     Sweep(SweepArgs),
+    /// Join the parts of a sharded sweep into the table of the whole sweep.
+    ///
+    /// The parts are the `--out` files of `hydro sweep … --shard K/N`, one per
+    /// shard, in any order. The table is the one a one-machine sweep writes,
+    /// byte for byte. Parts of different sweeps (another model, options,
+    /// design or metrics), a missing or repeated shard, and an unfinished
+    /// shard are refused, with the shard named.
+    #[command(
+        after_help = "Example:\n  for k in 0 1 2 3; do hydro sweep models/lifting_system.hyd --model Fig16 \\\n    --sample 'F_A=uniform(40e3,80e3)' --samples 100 --metric 'max(abs(cylA.x - cylB.x))' \\\n    --shard $k/4 --out part-$k.csv; done\n  hydro merge part-*.csv --out sweep.csv"
+    )]
+    Merge {
+        /// The part files, one per shard.
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Write the table here instead of standard output (`-`: standard output).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Print the flat model: every variable with its full name, every equation
     /// with its origin.
     #[command(after_help = "Example:\n  hydro flatten models/lifting_system.hyd --model Fig16")]
@@ -177,28 +196,7 @@ struct SweepArgs {
     #[arg(long)]
     model: String,
     #[command(flatten)]
-    run: RunArgs,
-    /// Vary a parameter over N equally spaced values: NAME=START:STOP:N (repeatable; a full grid).
-    #[arg(long, value_name = "NAME=START:STOP:N")]
-    vary: Vec<String>,
-    /// Draw a parameter at random: NAME=uniform(A,B) or NAME=normal(MEAN,SD) (repeatable).
-    #[arg(long, value_name = "NAME=uniform(A,B)")]
-    sample: Vec<String>,
-    /// Number of random runs (with --sample).
-    #[arg(long, default_value_t = 100)]
-    samples: usize,
-    /// Seed of the random draws (with --sample).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// A metric of each run: max|min|final|mean|rms(EXPR), e.g. 'max(abs(cylA.x - cylB.x))' (repeatable).
-    #[arg(long, value_name = "AGG(EXPR)", required = true)]
-    metric: Vec<String>,
-    /// Write the table here instead of standard output (`-`: standard output).
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Plot each metric against the first varied parameter into FILE.svg or FILE.png.
-    #[arg(long, value_name = "FILE.svg|FILE.png")]
-    plot: Option<PathBuf>,
+    sweep: hydro::sweep::SweepOpts,
     /// Colour the diagnostics: auto (on a terminal), always or never.
     #[arg(long, default_value = "auto", value_parser = ["auto", "always", "never"])]
     color: String,
@@ -235,6 +233,7 @@ fn run_cli(cli: Cli) -> ExitCode {
         Command::Simulate(args) => run_simulate(&args, dirs),
         Command::Plot { file, vars, out } => run_plot(&file, &vars, &out),
         Command::Sweep(args) => run_sweep(&args, dirs),
+        Command::Merge { parts, out } => run_merge(&parts, &out),
     }
 }
 
@@ -497,6 +496,7 @@ fn compile_with_sets(
         hydro::interpreted::InterpretedModel,
         hydro::dsl::flat::FlatModel,
         Vec<(usize, f64)>,
+        SourceMap,
     ),
     ExitCode,
 > {
@@ -532,12 +532,12 @@ fn compile_with_sets(
         say!("error: {msg}");
         ExitCode::from(1)
     })?;
-    Ok((model, flat, applied))
+    Ok((model, flat, applied, lib.sources))
 }
 
 fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
     let color = use_color(&a.color);
-    let (model, flat, _) = match compile_with_sets(&a.file, &a.model, dirs, &a.run.set, color) {
+    let (model, flat, _, _) = match compile_with_sets(&a.file, &a.model, dirs, &a.run.set, color) {
         Ok(x) => x,
         Err(code) => return code,
     };
@@ -556,7 +556,7 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
         }
     };
     if let Some(p) = &a.plot {
-        if let Err(msg) = check_plot_path(p) {
+        if let Err(msg) = plot::check_path(p) {
             say!("error: {msg}");
             return ExitCode::from(1);
         }
@@ -629,27 +629,12 @@ fn run_simulate(a: &SimulateArgs, dirs: &[PathBuf]) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn check_plot_path(p: &std::path::Path) -> Result<(), String> {
-    match p
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase())
-        .as_deref()
-    {
-        Some("svg") | Some("png") => Ok(()),
-        _ => Err(format!(
-            "`{}`: the plot file must end in .svg or .png",
-            p.display()
-        )),
-    }
-}
-
 fn run_plot(file: &std::path::Path, vars: &[String], out: &std::path::Path) -> ExitCode {
     let fail = |msg: String| {
         say!("error: {msg}");
         ExitCode::from(1)
     };
-    if let Err(msg) = check_plot_path(out) {
+    if let Err(msg) = plot::check_path(out) {
         return fail(msg);
     }
     let csv = match plot::read_csv(file) {
@@ -684,122 +669,45 @@ fn run_plot(file: &std::path::Path, vars: &[String], out: &std::path::Path) -> E
 
 fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
     let color = use_color(&a.color);
-    let fail = |msg: String| {
-        say!("error: {msg}");
-        ExitCode::from(1)
+    let (model, flat, base, sources) =
+        match compile_with_sets(&a.file, &a.model, dirs, &a.sweep.run.set, color) {
+            Ok(x) => x,
+            Err(code) => return code,
+        };
+    let tape = model.tape();
+    let make = || {
+        use hydro::Model as _;
+        let mut m = hydro::interpreted::InterpretedModel::new(tape.clone());
+        for &(i, v) in &base {
+            m.set_parameter(i, v);
+        }
+        m
     };
-    let (model, flat, base) = match compile_with_sets(&a.file, &a.model, dirs, &a.run.set, color) {
-        Ok(x) => x,
-        Err(code) => return code,
+    let subject = hydro::sweep::Subject {
+        model: &model,
+        make: &make,
+        name: &a.model,
+        identity: sources
+            .files()
+            .map(|(_, f)| ("source", f.text.clone().into_bytes()))
+            .collect(),
+        experiment: &flat.experiment,
     };
-    let opts = match simulation_options(&a.run, &flat.experiment) {
-        Ok(o) => o,
-        Err(msg) => return fail(msg),
-    };
-    if a.vary.is_empty() == a.sample.is_empty() {
-        return fail("give either --vary NAME=START:STOP:N or --sample NAME=uniform(A,B), not both and not neither".into());
-    }
-    let mut specs = Vec::new();
-    let mut names = Vec::new();
-    for s in &a.vary {
-        match sweep::parse_vary(s).and_then(|(n, spec)| {
-            settable_parameter(&model, &a.model, &n, &format!("`--vary {s}`")).map(|i| (n, i, spec))
-        }) {
-            Ok((n, i, spec)) => {
-                names.push(n);
-                specs.push((i, spec));
-            }
-            Err(msg) => return fail(msg),
+    match hydro::sweep::run_study(&subject, &a.sweep) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            say!("error: {msg}");
+            ExitCode::from(1)
         }
     }
-    for s in &a.sample {
-        match sweep::parse_sample(s).and_then(|(n, spec)| {
-            settable_parameter(&model, &a.model, &n, &format!("`--sample {s}`"))
-                .map(|i| (n, i, spec))
-        }) {
-            Ok((n, i, spec)) => {
-                names.push(n);
-                specs.push((i, spec));
-            }
-            Err(msg) => return fail(msg),
+}
+
+fn run_merge(parts: &[PathBuf], out: &Option<PathBuf>) -> ExitCode {
+    match hydro::sweep::part::merge(parts).and_then(|t| write_text(&t, out_file(out))) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            say!("error: {msg}");
+            ExitCode::from(1)
         }
     }
-    if !a.sample.is_empty() && a.samples == 0 {
-        return fail("`--samples` must be at least 1".into());
-    }
-    let outputs = model_output_names(&model);
-    let mut metrics = Vec::new();
-    for m in &a.metric {
-        match metric::parse(m, &outputs) {
-            Ok(m) => metrics.push(m),
-            Err(msg) => return fail(msg),
-        }
-    }
-    if let Some(p) = &a.plot {
-        if let Err(msg) = check_plot_path(p) {
-            return fail(msg);
-        }
-    }
-    let design = sweep::design(&specs, a.samples, a.seed);
-    if design.len() > 1_000_000 {
-        return fail(format!(
-            "{} runs are too many (at most 1000000)",
-            design.len()
-        ));
-    }
-    let n_runs = design.len() as u64;
-    let progress = if std::io::stderr().is_terminal() {
-        let pb = indicatif::ProgressBar::new(n_runs);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs, {elapsed} elapsed, about {eta} left",
-        ) {
-            pb.set_style(style);
-        }
-        pb
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    let params: Vec<usize> = specs.iter().map(|s| s.0).collect();
-    let results = sweep::run_all(
-        model.tape(),
-        &base,
-        &params,
-        design,
-        &opts,
-        &metrics,
-        &progress,
-    );
-    progress.finish_and_clear();
-    let table = sweep::table(&names, &metrics, &results);
-    if let Err(msg) = write_text(&table, out_file(&a.out)) {
-        return fail(msg);
-    }
-    let failed = results.iter().filter(|r| r.metrics.is_err()).count();
-    if let Some(p) = &a.plot {
-        let panels: Vec<plot::Panel> = metrics
-            .iter()
-            .enumerate()
-            .map(|(j, m)| plot::Panel {
-                y_label: m.text.clone(),
-                series: vec![plot::Series {
-                    name: m.text.clone(),
-                    points: results
-                        .iter()
-                        .filter_map(|r| match &r.metrics {
-                            Ok(ms) => Some((r.values.first().copied()?, ms[j])),
-                            Err(_) => None,
-                        })
-                        .collect(),
-                }],
-            })
-            .collect();
-        let x_label = names.first().cloned().unwrap_or_default();
-        if let Err(msg) = plot::draw(p, &x_label, &panels, false) {
-            return fail(msg);
-        }
-    }
-    if failed > 0 {
-        say!("{failed} of {n_runs} runs failed (marked `failed` in the table)");
-    }
-    ExitCode::SUCCESS
 }

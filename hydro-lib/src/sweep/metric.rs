@@ -1,8 +1,8 @@
 //! Sweep metrics: `max|min|final|mean|rms(expr)` of an expression of the
 //! variables over a whole trajectory.
 
-use hydro::dsl::ast::{Arg, BinOp, Expr, ExprKind, UnOp};
-use hydro::dsl::{syntax, SourceMap};
+use crate::dsl::ast::{Arg, BinOp, Expr, ExprKind, UnOp};
+use crate::dsl::{syntax, SourceMap};
 
 /// How a metric reduces the per-instant values.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,7 +72,7 @@ pub fn parse(text: &str, names: &[String]) -> Result<Metric, String> {
 
 /// The flat name a reference stands for: `v[3].p`, `A[1,2]` (subscripts
 /// are Integer literals).
-fn flat_name(r: &hydro::dsl::ast::ComponentRef) -> Result<String, String> {
+fn flat_name(r: &crate::dsl::ast::ComponentRef) -> Result<String, String> {
     let mut parts = Vec::with_capacity(r.parts.len());
     for p in &r.parts {
         let mut s = p.name.name.clone();
@@ -80,7 +80,7 @@ fn flat_name(r: &hydro::dsl::ast::ComponentRef) -> Result<String, String> {
             let mut idx = Vec::with_capacity(p.subscripts.len());
             for sub in &p.subscripts {
                 match sub {
-                    hydro::dsl::ast::Subscript::Expr(Expr {
+                    crate::dsl::ast::Subscript::Expr(Expr {
                         kind: ExprKind::Integer(i),
                         ..
                     }) => idx.push(i.to_string()),
@@ -114,7 +114,7 @@ fn lower(e: &Expr, names: &[String]) -> Result<E, String> {
                     None => {
                         let mut near: Vec<(usize, &String)> = names
                             .iter()
-                            .map(|n| (hydro::dsl::library::edit_distance(n, &name), n))
+                            .map(|n| (crate::dsl::library::edit_distance(n, &name), n))
                             .filter(|(d, _)| *d <= 3)
                             .collect();
                         near.sort();
@@ -247,7 +247,7 @@ fn eval(e: &E, t: f64, row: &[f64]) -> f64 {
 
 impl Metric {
     /// The metric over a trajectory (NaN when it has no rows).
-    pub fn value(&self, traj: &hydro::Trajectory) -> f64 {
+    pub fn value(&self, traj: &crate::Trajectory) -> f64 {
         let n = traj.len();
         if n == 0 {
             return f64::NAN;
@@ -267,8 +267,8 @@ impl Metric {
 mod tests {
     use super::*;
 
-    fn traj() -> hydro::Trajectory {
-        hydro::Trajectory {
+    fn traj() -> crate::Trajectory {
+        crate::Trajectory {
             names: vec!["a.x".into(), "b.x".into()],
             t: vec![0.0, 1.0, 2.0],
             values: vec![1.0, 0.0, 3.0, 1.0, -2.0, 2.0],

@@ -283,7 +283,7 @@ pub fn read_csv(path: &Path) -> Result<Csv, String> {
     let header = lines
         .next()
         .ok_or_else(|| format!("{}: the file is empty", path.display()))?;
-    let names: Vec<String> = hydro::simulate::csv_fields(header)
+    let names: Vec<String> = crate::simulate::csv_fields(header)
         .into_iter()
         .map(|s| s.trim().to_string())
         .collect();
@@ -312,6 +312,22 @@ pub fn read_csv(path: &Path) -> Result<Csv, String> {
         }
     }
     Ok(Csv { names, columns })
+}
+
+/// Check that a plot file ends in .svg or .png.
+pub fn check_path(p: &std::path::Path) -> Result<(), String> {
+    match p
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .as_deref()
+    {
+        Some("svg") | Some("png") => Ok(()),
+        _ => Err(format!(
+            "`{}`: the plot file must end in .svg or .png",
+            p.display()
+        )),
+    }
 }
 
 #[cfg(test)]

@@ -1,11 +1,19 @@
 //! `hydro sweep`: parameter studies and Monte Carlo runs, in parallel,
-//! deterministic for a given seed whatever the thread count.
+//! deterministic for a given seed whatever the thread count; sharded over
+//! the tasks of a cluster job and merged (`shard`, `part`). Shared by the
+//! `hydro` command line (interpreted models) and `hydro-native` (compiled).
 
-use hydro::interpreted::InterpretedModel;
-use hydro::Model;
+pub mod metric;
+pub mod part;
+pub mod shard;
+mod study;
+
+pub use study::{run_study, Subject, SweepOpts};
+
+use crate::Model;
 use rayon::prelude::*;
 
-use crate::metric::Metric;
+use metric::Metric;
 
 /// How one parameter varies.
 #[derive(Clone, Debug)]
@@ -158,32 +166,30 @@ pub struct RunResult {
     pub metrics: Result<Vec<f64>, String>,
 }
 
-/// Run every design point in parallel (results in design order).
-pub fn run_all(
-    tape: &hydro::dsl::ir::Tape,
-    base: &[(usize, f64)],
+/// Run the design points `runs` (run number, parameter values) in parallel,
+/// each on a model from `make` with `params` set to the values; `done` sees
+/// each result as it finishes. Results come back in the order of `runs`.
+pub fn run_all<M: Model>(
+    make: &(dyn Fn() -> M + Sync),
     params: &[usize],
-    design: Vec<Vec<f64>>,
-    opts: &hydro::SimulationOptions,
+    runs: Vec<(usize, Vec<f64>)>,
+    opts: &crate::SimulationOptions,
     metrics: &[Metric],
-    progress: &indicatif::ProgressBar,
-) -> Vec<RunResult> {
-    design
-        .into_par_iter()
-        .map(|values| {
-            let mut model = InterpretedModel::new(tape.clone());
-            for &(i, v) in base {
-                model.set_parameter(i, v);
-            }
+    done: &(dyn Fn(usize, &RunResult) + Sync),
+) -> Vec<(usize, RunResult)> {
+    runs.into_par_iter()
+        .map(|(k, values)| {
+            let mut model = make();
             for (&i, &v) in params.iter().zip(&values) {
                 model.set_parameter(i, v);
             }
-            let metrics = match hydro::simulate(&model, opts) {
+            let metrics = match crate::simulate(&model, opts) {
                 Ok(traj) => Ok(metrics.iter().map(|m| m.value(&traj)).collect()),
                 Err((e, _)) => Err(e.to_string()),
             };
-            progress.inc(1);
-            RunResult { values, metrics }
+            let r = RunResult { values, metrics };
+            done(k, &r);
+            (k, r)
         })
         .collect()
 }
@@ -197,8 +203,8 @@ pub fn field(s: &str) -> String {
     }
 }
 
-/// The table: `run,<parameters>,<metrics>,status,message`.
-pub fn table(names: &[String], metrics: &[Metric], results: &[RunResult]) -> String {
+/// The table's header line: `run,<parameters>,<metrics>,status,message`.
+pub fn columns(names: &[String], metrics: &[Metric]) -> String {
     let mut text = String::from("run");
     for n in names {
         text.push(',');
@@ -209,25 +215,37 @@ pub fn table(names: &[String], metrics: &[Metric], results: &[RunResult]) -> Str
         text.push_str(&field(&m.text));
     }
     text.push_str(",status,message\n");
-    for (k, r) in results.iter().enumerate() {
-        text.push_str(&k.to_string());
-        for v in &r.values {
-            text.push_str(&format!(",{v:e}"));
-        }
-        match &r.metrics {
-            Ok(ms) => {
-                for v in ms {
-                    text.push_str(&format!(",{v:e}"));
-                }
-                text.push_str(",ok,\n");
+    text
+}
+
+/// The table's line of run `k`, with its newline.
+pub fn row(k: usize, r: &RunResult, n_metrics: usize) -> String {
+    let mut text = k.to_string();
+    for v in &r.values {
+        text.push_str(&format!(",{v:e}"));
+    }
+    match &r.metrics {
+        Ok(ms) => {
+            for v in ms {
+                text.push_str(&format!(",{v:e}"));
             }
-            Err(msg) => {
-                for _ in metrics {
-                    text.push(',');
-                }
-                text.push_str(&format!(",failed,{}\n", field(msg)));
-            }
+            text.push_str(",ok,\n");
         }
+        Err(msg) => {
+            for _ in 0..n_metrics {
+                text.push(',');
+            }
+            text.push_str(&format!(",failed,{}\n", field(msg)));
+        }
+    }
+    text
+}
+
+/// The table of a whole sweep: header, then one row per run in run order.
+pub fn table(names: &[String], metrics: &[Metric], results: &[(usize, RunResult)]) -> String {
+    let mut text = columns(names, metrics);
+    for (k, r) in results {
+        text.push_str(&row(*k, r, metrics.len()));
     }
     text
 }
