@@ -28,6 +28,16 @@ spec:
   completions: 4          # the number of shards: keep equal to --shards
   parallelism: 4
   backoffLimitPerIndex: 3
+  # a replacement pod starts only once the old one is gone, so that two pods
+  # never write one part (hydro also locks the file)
+  podReplacementPolicy: Failed
+  # an eviction or a pre-emption is not the shard's fault: retried without
+  # counting against backoffLimitPerIndex
+  podFailurePolicy:
+    rules:
+      - action: Ignore
+        onPodConditions:
+          - type: DisruptionTarget
   template:
     spec:
       restartPolicy: Never

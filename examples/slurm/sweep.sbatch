@@ -50,7 +50,8 @@
 # The merged table does not depend on the number of shards. But the part
 # files do: when you change the array size (or SAMPLES, SEED, T_END, the
 # model, the --sample or --metric lines) start with an empty PARTS directory
-# (rm -r parts, or PARTS=parts-16), otherwise merge sees stale parts.
+# (rm -r parts, or PARTS=parts-16): a task refuses to touch a part of
+# another sweep or of another split, and says so in its log.
 #
 # ---- When a task was killed (time limit, node failure, scancel) --------------
 # Just submit again exactly as before (same array, same settings, same PARTS).

@@ -11,15 +11,19 @@ use common::{Out, MODEL};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// What `--shard auto` reads: cleared, so that the tests run the same
+/// inside a cluster job.
+const SHARD_VARS: [&str; 5] = [
+    "SLURM_ARRAY_TASK_ID",
+    "SLURM_ARRAY_TASK_COUNT",
+    "SLURM_ARRAY_TASK_MIN",
+    "SLURM_ARRAY_TASK_STEP",
+    "JOB_COMPLETION_INDEX",
+];
+
 fn hydro() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_hydro"));
-    for v in [
-        "SLURM_ARRAY_TASK_ID",
-        "SLURM_ARRAY_TASK_COUNT",
-        "SLURM_ARRAY_TASK_MIN",
-        "SLURM_ARRAY_TASK_STEP",
-        "JOB_COMPLETION_INDEX",
-    ] {
+    for v in SHARD_VARS {
         c.env_remove(v);
     }
     c
@@ -35,8 +39,13 @@ fn scratch(name: &str) -> PathBuf {
 
 /// A sweep of Fig16 over 0.1 s with the `design` arguments.
 fn sweep(design: &[&str]) -> Command {
+    sweep_to("0.1", design)
+}
+
+/// A sweep of Fig16 over `t_end` seconds.
+fn sweep_to(t_end: &str, design: &[&str]) -> Command {
     let mut c = hydro();
-    c.args(["sweep", MODEL, "--model", "Fig16", "--t-end", "0.1"])
+    c.args(["sweep", MODEL, "--model", "Fig16", "--t-end", t_end])
         .args(design)
         .args(["--metric", "max(abs(cylA.x - cylB.x))"])
         .args(["--metric", "final(cylA.x)"]);
@@ -215,7 +224,7 @@ fn a_killed_shard_resumes_with_the_runs_missing() {
             .map(|t| t.lines().count().saturating_sub(2))
             .unwrap_or(0)
     };
-    let mut child = sweep(&design)
+    let mut child = sweep_to("5", &design)
         .env("RAYON_NUM_THREADS", "1")
         .args(["--shard", "0/2", "--out"])
         .arg(&part)
@@ -226,6 +235,16 @@ fn a_killed_shard_resumes_with_the_runs_missing() {
     while rows_in(&part) < 3 && started.elapsed().as_secs() < 120 {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
+    // a second process on the same part is refused while the first runs
+    let o = run(sweep_to("5", &design)
+        .args(["--shard", "0/2", "--out"])
+        .arg(&part));
+    assert_eq!(o.code, 1);
+    assert!(
+        o.stderr.contains("another process is writing"),
+        "{}",
+        o.stderr
+    );
     child.kill().expect("the shard is killed");
     let _ = child.wait();
     let before = rows_in(&part);
@@ -238,7 +257,9 @@ fn a_killed_shard_resumes_with_the_runs_missing() {
     torn.extend_from_slice(b"118,7.3");
     std::fs::write(&part, torn).unwrap();
 
-    let o = run(sweep(&design).args(["--shard", "0/2", "--out"]).arg(&part));
+    let o = run(sweep_to("5", &design)
+        .args(["--shard", "0/2", "--out"])
+        .arg(&part));
     assert_eq!(o.code, 0, "{}", o.stderr);
     assert!(
         o.stderr.contains(&format!(
@@ -249,13 +270,20 @@ fn a_killed_shard_resumes_with_the_runs_missing() {
         "{}",
         o.stderr
     );
-    let (other, o) = shard(&design, &d, 1, 2);
+    // (the whole 5 s of Fig16, so that the shard still runs when the second
+    // process comes)
+    let other = d.join("part-1.csv");
+    let o = run(sweep_to("5", &design)
+        .args(["--shard", "1/2", "--out"])
+        .arg(&other));
     assert_eq!(o.code, 0, "{}", o.stderr);
     let m = merge(&[part.clone(), other]);
     assert_eq!(m.code, 0, "{}", m.stderr);
-    assert_eq!(m.stdout, run(&mut sweep(&design)).stdout);
+    assert_eq!(m.stdout, run(&mut sweep_to("5", &design)).stdout);
     // a finished shard rerun does nothing
-    let o = run(sweep(&design).args(["--shard", "0/2", "--out"]).arg(&part));
+    let o = run(sweep_to("5", &design)
+        .args(["--shard", "0/2", "--out"])
+        .arg(&part));
     assert!(
         o.stderr.contains("60 of its 60 runs are done, 0 to run"),
         "{}",
@@ -363,30 +391,182 @@ fn the_kubernetes_manifests_commands_run_and_merge() {
         std::env::var("PATH").unwrap_or_default()
     );
     let local = |cmd: String| {
+        assert!(cmd.contains("/results"), "{cmd}");
         cmd.replace("/opt/hydro/models/lifting_system.hyd", MODEL)
             .replace("--samples 1000", "--samples 6 --t-end 0.05")
             .replace("/results", d.to_str().unwrap())
     };
+    let sh = || {
+        let mut c = Command::new("sh");
+        for v in SHARD_VARS {
+            c.env_remove(v);
+        }
+        c.env("PATH", &path);
+        c
+    };
     let sweep = local(manifest_command("sweep-job.yaml"));
     assert!(sweep.contains("--shard auto --shards 4"), "{sweep}");
+    assert!(sweep.contains("--samples 6 --t-end 0.05"), "{sweep}");
+    assert!(sweep.contains(MODEL), "{sweep}");
     for k in 0..4 {
-        let o = run(Command::new("sh")
+        let o = run(sh()
             .args(["-c", &sweep])
-            .env("PATH", &path)
             .env("JOB_COMPLETION_INDEX", k.to_string()));
         assert_eq!(o.code, 0, "{sweep}\n{}", o.stderr);
     }
     let merge = local(manifest_command("merge-job.yaml"));
-    let o = run(Command::new("sh").args(["-c", &merge]).env("PATH", &path));
+    let o = run(sh().args(["-c", &merge]));
     assert_eq!(o.code, 0, "{merge}\n{}", o.stderr);
     // the one-machine sweep: the same command without the shard
     let cut = sweep.find("--shard auto").unwrap();
-    let one = run(Command::new("sh")
-        .args(["-c", &sweep[..cut]])
-        .env("PATH", &path));
+    let one = run(sh().args(["-c", &sweep[..cut]]));
     assert_eq!(one.code, 0, "{}", one.stderr);
     assert_eq!(
         std::fs::read_to_string(d.join("sweep.csv")).unwrap(),
         one.stdout
     );
+}
+
+#[test]
+fn the_fingerprint_sees_options_parameter_values_and_sources() {
+    let d = scratch("fingerprint");
+    let part = |name: &str, extra: &[&str], model: &str| {
+        let p = d.join(name);
+        let o = run(hydro()
+            .args(["sweep", model, "--model", "Fig16", "--t-end", "0.1"])
+            .args(MONTE_CARLO)
+            .args(["--metric", "max(abs(cylA.x - cylB.x))"])
+            .args(extra)
+            .args(["--shard", "1/2", "--out"])
+            .arg(&p));
+        assert_eq!(o.code, 0, "{}", o.stderr);
+        p
+    };
+    let (zero, o) = {
+        let p = d.join("zero.csv");
+        let o = run(hydro()
+            .args(["sweep", MODEL, "--model", "Fig16", "--t-end", "0.1"])
+            .args(MONTE_CARLO)
+            .args(["--metric", "max(abs(cylA.x - cylB.x))"])
+            .args(["--set", "cylA.alpha=2500", "--shard", "0/2", "--out"])
+            .arg(&p));
+        (p, o)
+    };
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    // the same value spelled otherwise is the same sweep
+    let same = part("same.csv", &["--set", "cylA.alpha=2.5e3"], MODEL);
+    let m = merge(&[zero.clone(), same]);
+    assert_eq!(m.code, 0, "{}", m.stderr);
+    // another value, other options, an edited model file: other sweeps
+    let edited = d.join("lifting_system.hyd");
+    let mut text = std::fs::read_to_string(MODEL).unwrap();
+    text.push_str("\n// edited\n");
+    std::fs::write(&edited, text).unwrap();
+    for other in [
+        part("value.csv", &["--set", "cylA.alpha=2600"], MODEL),
+        part(
+            "rtol.csv",
+            &["--set", "cylA.alpha=2500", "--rtol", "1e-5"],
+            MODEL,
+        ),
+        part(
+            "file.csv",
+            &["--set", "cylA.alpha=2500"],
+            edited.to_str().unwrap(),
+        ),
+    ] {
+        let m = merge(&[zero.clone(), other.clone()]);
+        assert_eq!(m.code, 1, "{}", other.display());
+        assert!(m.stderr.contains("another sweep"), "{}", m.stderr);
+    }
+    // parts of one sweep split two ways
+    let (third, o) = shard(MONTE_CARLO, &d, 1, 3);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let (half, o) = shard(MONTE_CARLO, &d.join("halves"), 0, 2);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let m = merge(&[half, third]);
+    assert!(
+        m.stderr.contains("is shard 1/3 and") && m.stderr.contains("shard 0/2"),
+        "{}",
+        m.stderr
+    );
+}
+
+#[test]
+fn torn_headers_and_fused_rows() {
+    let d = scratch("torn");
+    // killed while its first line was written: the shard starts afresh
+    let part = d.join("part-0.csv");
+    std::fs::write(&part, "# hydro sweep pa").unwrap();
+    let (p, o) = shard(MONTE_CARLO, &d, 0, 2);
+    assert_eq!(p, part);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(!o.stderr.contains("resuming"), "{}", o.stderr);
+    let (q, o) = shard(MONTE_CARLO, &d, 1, 2);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert_eq!(
+        merge(&[p.clone(), q.clone()]).stdout,
+        run(&mut sweep(MONTE_CARLO)).stdout
+    );
+    // a row cut short that another row's bytes completed, inside the file
+    let text = std::fs::read_to_string(&p).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let fused = format!(
+        "{}\n{}\n{}{}\n{}\n",
+        lines[0],
+        lines[1],
+        &lines[2][..6],
+        lines[3],
+        lines[4]
+    );
+    std::fs::write(&p, fused).unwrap();
+    let m = merge(&[p.clone(), q.clone()]);
+    assert_eq!(m.code, 1);
+    assert!(
+        m.stderr.contains("line 3: not a row of this table"),
+        "{}",
+        m.stderr
+    );
+}
+
+#[test]
+fn failure_messages_do_not_depend_on_where_the_model_was_given_from() {
+    // some draws of the dead volume fall below its minimum: failed runs,
+    // whose messages name the model file's line
+    let design = [
+        "--sample",
+        "Vz=normal(1.5e-3,2e-3)",
+        "--samples",
+        "6",
+        "--seed",
+        "3",
+    ];
+    let d = scratch("paths");
+    let one = run(&mut sweep(&design));
+    assert_eq!(one.code, 0, "{}", one.stderr);
+    assert!(one.stdout.contains(",failed,"), "{}", one.stdout);
+    let models = Path::new(MODEL).parent().unwrap();
+    let mut parts = Vec::new();
+    for (k, (dir, file)) in [
+        (models.to_path_buf(), "lifting_system.hyd".to_string()),
+        (models.join("Hydro"), "../lifting_system.hyd".to_string()),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = d.join(format!("part-{k}.csv"));
+        let o = run(hydro()
+            .current_dir(dir)
+            .args(["sweep", &file, "--model", "Fig16", "--t-end", "0.1"])
+            .args(design)
+            .args(["--metric", "max(abs(cylA.x - cylB.x))"])
+            .args(["--metric", "final(cylA.x)"])
+            .args(["--shard", &format!("{k}/2"), "--out"])
+            .arg(&p));
+        assert_eq!(o.code, 0, "{}", o.stderr);
+        parts.push(p);
+    }
+    let m = merge(&parts);
+    assert_eq!(m.code, 0, "{}", m.stderr);
+    assert_eq!(m.stdout, one.stdout);
 }

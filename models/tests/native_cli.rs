@@ -123,6 +123,7 @@ fn interpreted_sweep(extra: &[&str], out: &std::path::Path) {
             .map(|(_, f)| ("source", f.text.clone().into_bytes()))
             .collect(),
         experiment: &flat.experiment,
+        dirs: Vec::new(),
     };
     hydro::sweep::run_study(&subject, &sweep.opts).expect("the interpreted sweep runs");
 }

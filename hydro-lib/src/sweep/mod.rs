@@ -166,26 +166,36 @@ pub struct RunResult {
     pub metrics: Result<Vec<f64>, String>,
 }
 
+/// What every run of a sweep shares.
+pub struct RunSpec<'a> {
+    pub opts: &'a crate::SimulationOptions,
+    pub metrics: &'a [Metric],
+    /// Directory prefixes cut from the locations in failure messages.
+    pub dirs: &'a [String],
+}
+
 /// Run the design points `runs` (run number, parameter values) in parallel,
 /// each on a model from `make` with `params` set to the values; `done` sees
-/// each result as it finishes. Results come back in the order of `runs`.
+/// each result as it finishes. Once `stop` says so, no more runs start.
+/// Results come back in the order of `runs`.
 pub fn run_all<M: Model>(
     make: &(dyn Fn() -> M + Sync),
     params: &[usize],
     runs: Vec<(usize, Vec<f64>)>,
-    opts: &crate::SimulationOptions,
-    metrics: &[Metric],
+    spec: &RunSpec,
+    stop: &(dyn Fn() -> bool + Sync),
     done: &(dyn Fn(usize, &RunResult) + Sync),
 ) -> Vec<(usize, RunResult)> {
     runs.into_par_iter()
+        .filter(|_| !stop())
         .map(|(k, values)| {
             let mut model = make();
             for (&i, &v) in params.iter().zip(&values) {
                 model.set_parameter(i, v);
             }
-            let metrics = match crate::simulate(&model, opts) {
-                Ok(traj) => Ok(metrics.iter().map(|m| m.value(&traj)).collect()),
-                Err((e, _)) => Err(e.to_string()),
+            let metrics = match crate::simulate(&model, spec.opts) {
+                Ok(traj) => Ok(spec.metrics.iter().map(|m| m.value(&traj)).collect()),
+                Err((e, _)) => Err(study::relative_locations(&e.to_string(), spec.dirs)),
             };
             let r = RunResult { values, metrics };
             done(k, &r);

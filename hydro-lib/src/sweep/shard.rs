@@ -39,7 +39,10 @@ impl std::fmt::Display for Shard {
     }
 }
 
-/// Parse `K/N` (0 ≤ K < N).
+/// The most shards a sweep may have (as many as its runs may be).
+pub const MAX_SHARDS: usize = 1_000_000;
+
+/// Parse `K/N` (0 ≤ K < N ≤ [`MAX_SHARDS`]).
 pub fn parse(s: &str) -> Result<Shard, String> {
     let usage = || {
         format!(
@@ -51,6 +54,9 @@ pub fn parse(s: &str) -> Result<Shard, String> {
     let n: usize = n.trim().parse().map_err(|_| usage())?;
     if n == 0 || k >= n {
         return Err(usage());
+    }
+    if n > MAX_SHARDS {
+        return Err(format!("`--shard {s}`: at most {MAX_SHARDS} shards"));
     }
     Ok(Shard { index: k, count: n })
 }
@@ -86,7 +92,8 @@ pub fn resolve(
             }
         };
     if let Some(id) = number("SLURM_ARRAY_TASK_ID")? {
-        let Some(count) = number("SLURM_ARRAY_TASK_COUNT")?.filter(|&n| n > 0) else {
+        let Some(count) = number("SLURM_ARRAY_TASK_COUNT")?.filter(|&n| n > 0 && n <= MAX_SHARDS)
+        else {
             return Err("`--shard auto`: SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not (Slurm sets both in a job array)".into());
         };
         let min = number("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
@@ -111,7 +118,7 @@ pub fn resolve(
         let Some(count) = shards else {
             return Err("`--shard auto`: JOB_COMPLETION_INDEX is set (a Kubernetes Indexed Job) but not the number of shards: give `--shards N`, the Job's `completions`".into());
         };
-        if count == 0 || index >= count {
+        if count == 0 || index >= count || count > MAX_SHARDS {
             return Err(format!(
                 "`--shard auto`: JOB_COMPLETION_INDEX={index} is not below `--shards {count}`"
             ));

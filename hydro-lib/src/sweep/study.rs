@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use super::metric::{self, Metric};
 use super::part;
 use super::shard::{self, Fingerprint};
-use super::{columns, design, parse_sample, parse_vary, row, run_all, table, RunResult};
+use super::{columns, design, parse_sample, parse_vary, row, run_all, table, RunResult, RunSpec};
 use crate::cli::{
     model_output_names, out_file, settable_parameter, simulation_options, write_text, RunArgs,
 };
@@ -76,6 +76,10 @@ pub struct Subject<'a, M> {
     /// a native model.
     pub identity: Vec<(&'static str, Vec<u8>)>,
     pub experiment: &'a Experiment,
+    /// Directory prefixes (`models/`, `/opt/hydro/models/`) cut from the
+    /// locations in the messages of failed runs, so that a table does not
+    /// depend on where the model file was given from.
+    pub dirs: Vec<String>,
 }
 
 /// Run the sweep `o` of `s`: the whole table, or one shard's part.
@@ -123,6 +127,11 @@ pub fn run_study<M: Model>(s: &Subject<M>, o: &SweepOpts) -> Result<(), String> 
     let total = design.len();
     let header = columns(&names, &metrics);
     let params: Vec<usize> = specs.iter().map(|s| s.0).collect();
+    let spec = RunSpec {
+        opts: &opts,
+        metrics: &metrics,
+        dirs: &s.dirs,
+    };
 
     let shard = match &o.shard {
         Some(spec) => Some(shard::resolve(spec, o.shards, &|k| std::env::var(k).ok())?),
@@ -137,8 +146,8 @@ pub fn run_study<M: Model>(s: &Subject<M>, o: &SweepOpts) -> Result<(), String> 
             s.make,
             &params,
             design.into_iter().enumerate().collect(),
-            &opts,
-            &metrics,
+            &spec,
+            &|| false,
             &|_, _| progress.inc(1),
         );
         progress.finish_and_clear();
@@ -159,7 +168,7 @@ pub fn run_study<M: Model>(s: &Subject<M>, o: &SweepOpts) -> Result<(), String> 
     let header_line = part::Header {
         shard,
         total,
-        fingerprint: fingerprint(s, o, &opts, &header, &design),
+        fingerprint: fingerprint(s, &opts, &header, &design),
     };
     let writer = part::Writer::open(out, &header_line, &header)?;
     let todo: Vec<(usize, Vec<f64>)> = design
@@ -183,16 +192,14 @@ pub fn run_study<M: Model>(s: &Subject<M>, o: &SweepOpts) -> Result<(), String> 
         s.make,
         &params,
         todo,
-        &opts,
-        &metrics,
+        &spec,
+        &|| writer.failed(),
         &|k, r: &RunResult| {
             if let Err(e) = writer.append(&row(k, r, n_metrics)) {
                 let mut f = failure
                     .lock()
                     .unwrap_or_else(std::sync::PoisonError::into_inner);
-                f.get_or_insert_with(|| {
-                    format!("cannot write run {k} to `{}`: {e}", out.display())
-                });
+                f.get_or_insert_with(|| format!("run {k}: {e}"));
             }
             progress.inc(1);
         },
@@ -210,12 +217,21 @@ pub fn run_study<M: Model>(s: &Subject<M>, o: &SweepOpts) -> Result<(), String> 
     Ok(())
 }
 
-/// What a sharded sweep's parts must share: the model (its sources), its
-/// name and `--set`s, the simulation options, the columns (parameters and
-/// metrics) and every run's parameter values.
-fn fingerprint<M>(
+/// What a sharded sweep's parts must share: the model (its sources and the
+/// executable that runs it), its name and the values of its parameters, the
+/// simulation options, the columns (parameters and metrics) and every run's
+/// parameter values.
+/// `msg` with the directories `dirs` cut from its locations.
+pub(super) fn relative_locations(msg: &str, dirs: &[String]) -> String {
+    let mut m = msg.to_string();
+    for d in dirs.iter().filter(|d| !d.is_empty()) {
+        m = m.replace(d.as_str(), "");
+    }
+    m
+}
+
+fn fingerprint<M: Model>(
     s: &Subject<M>,
-    o: &SweepOpts,
     opts: &crate::SimulationOptions,
     columns: &str,
     design: &[Vec<f64>],
@@ -224,10 +240,21 @@ fn fingerprint<M>(
     for (label, bytes) in &s.identity {
         f.add(label, bytes);
     }
-    f.add("model", s.name.as_bytes());
-    for set in &o.run.set {
-        f.add("set", set.as_bytes());
+    // the build: the running executable itself (a rebuilt hydro, another
+    // code generation of a native model, may give other last digits)
+    match std::env::current_exe().and_then(std::fs::read) {
+        Ok(bytes) => f.add("executable", &bytes),
+        Err(_) => f.add("executable", b"unknown"),
     }
+    f.add("model", s.name.as_bytes());
+    // every parameter as set (however `--set` spelled the values)
+    let mut values = Vec::new();
+    for i in 0..s.model.n_parameters() {
+        values.extend_from_slice(s.model.parameter_name(i).as_bytes());
+        values.push(0);
+        values.extend_from_slice(&s.model.parameter(i).to_bits().to_le_bytes());
+    }
+    f.add("parameters", &values);
     f.add("options", format!("{opts:?}").as_bytes());
     f.add("columns", columns.as_bytes());
     let mut values = Vec::with_capacity(design.len() * design.first().map_or(0, Vec::len) * 8);

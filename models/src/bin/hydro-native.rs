@@ -126,6 +126,7 @@ fn sweep<M: Model + Clone + Sync>(mut model: M, experiment: Experiment, a: &Swee
         name: &a.model,
         identity: native_identity(&a.model),
         experiment: &experiment,
+        dirs: Vec::new(),
     };
     match hydro::sweep::run_study(&subject, &a.sweep) {
         Ok(()) => ExitCode::SUCCESS,

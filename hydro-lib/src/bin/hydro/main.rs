@@ -692,6 +692,7 @@ fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
             .map(|(_, f)| ("source", f.text.clone().into_bytes()))
             .collect(),
         experiment: &flat.experiment,
+        dirs: location_dirs(&a.file, dirs),
     };
     match hydro::sweep::run_study(&subject, &a.sweep) {
         Ok(()) => ExitCode::SUCCESS,
@@ -700,6 +701,25 @@ fn run_sweep(a: &SweepArgs, dirs: &[PathBuf]) -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// The directories that prefix the locations of the model file and its
+/// libraries in messages, longest first.
+fn location_dirs(file: &std::path::Path, dirs: &[PathBuf]) -> Vec<String> {
+    let hydro_path = std::env::var_os("HYDRO_PATH")
+        .map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .unwrap_or_default();
+    let mut out: Vec<String> = file
+        .parent()
+        .into_iter()
+        .chain(dirs.iter().map(PathBuf::as_path))
+        .chain(hydro_path.iter().map(PathBuf::as_path))
+        .map(|d| d.display().to_string())
+        .filter(|d| !d.is_empty())
+        .map(|d| if d.ends_with('/') { d } else { format!("{d}/") })
+        .collect();
+    out.sort_by_key(|d| std::cmp::Reverse(d.len()));
+    out
 }
 
 fn run_merge(parts: &[PathBuf], out: &Option<PathBuf>) -> ExitCode {
