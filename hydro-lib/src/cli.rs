@@ -49,6 +49,24 @@ pub struct RunArgs {
     /// the first two.
     #[arg(long, value_enum)]
     pub method: Option<MethodArg>,
+    /// Linear solver of the BDF/NDF Newton iteration: `auto` (the sparse LU
+    /// from 100 unknowns on, where the model has a sparse Jacobian, which
+    /// every compiled model has; the default), `dense` or `sparse`.
+    /// Radau IIA's is dense.
+    #[arg(long, value_enum)]
+    pub linear_solver: Option<LinearSolverArg>,
+}
+
+/// The linear solvers of `--linear-solver`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum LinearSolverArg {
+    /// sparse from 100 unknowns on, dense below
+    Auto,
+    /// dense LU with partial pivoting
+    Dense,
+    /// sparse LU (faer: COLAMD ordering, analysed once, refactored at each
+    /// new Jacobian)
+    Sparse,
 }
 
 /// The methods of `--method`.
@@ -250,6 +268,11 @@ pub fn simulation_options(
                     Some(MethodArg::Bdf) => crate::Method::Bdf,
                     Some(MethodArg::Radau5) => crate::Method::Radau5,
                     None => default.method,
+                },
+                linear_solver: match a.linear_solver {
+                    Some(LinearSolverArg::Auto) | None => crate::solver::LinearSolverKind::Auto,
+                    Some(LinearSolverArg::Dense) => crate::solver::LinearSolverKind::Dense,
+                    Some(LinearSolverArg::Sparse) => crate::solver::LinearSolverKind::Sparse,
                 },
                 ..default
             }
@@ -453,7 +476,7 @@ pub fn stats_text(s: &crate::Stats, wall: std::time::Duration) -> String {
     format!(
         "steps: {} (rejected: {} by the error test, {} by Newton convergence)\n\
          steps at each order: {}\n\
-         right-hand side evaluations: {}, Jacobian evaluations: {}, LU factorizations: {}\n\
+         right-hand side evaluations: {}, Jacobian evaluations: {}, LU factorizations: {}{}\n\
          Newton iterations: {}, events: {} ({} time events, {} changing the discrete state)\n\
          wall time: {:.3} s",
         s.steps,
@@ -463,6 +486,11 @@ pub fn stats_text(s: &crate::Stats, wall: std::time::Duration) -> String {
         s.f_evals,
         s.jac_evals,
         s.lu_factorizations,
+        if s.sparse_nnz > 0 {
+            format!(" (sparse, {} entries)", s.sparse_nnz)
+        } else {
+            String::new()
+        },
         s.newton_iterations,
         s.events,
         s.time_events,

@@ -45,6 +45,7 @@ fn native_csv_is_the_interpreted_csv() {
         set: Vec::new(),
         max_order: None,
         method: None,
+        linear_solver: None,
     };
     let opts = simulation_options(&run, &flat.experiment).expect("options");
     let (traj, failure) = simulate_with_progress(&m, &opts);

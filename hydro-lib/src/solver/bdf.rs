@@ -98,10 +98,12 @@ use super::consistent::consistent_z_with;
 const REPROJECT_AFTER: usize = 4;
 use super::linear::{DenseLu, LinearSolver};
 use super::newton::{corrector, largest_weighted, NewtonOutcome, NewtonSettings};
+use super::sparse::{Pattern, SparseLu, SPARSE_MIN};
 use super::stepper::{
     algebraic_rate, checked_tolerances, clip_step, eval_checked, initial_step, min_step, Failure,
-    JacobianWork, Stepper,
+    JacobianRef, JacobianWork, Stepper,
 };
+use super::LinearSolverKind;
 use super::{Method, SolverError, SolverOptions, Stats};
 use crate::model::{unknown_name, Model};
 
@@ -245,6 +247,55 @@ fn predict<const K: usize>(
     }
 }
 
+/// The Jacobian and the iteration matrix of a large model, on the Jacobian's
+/// pattern plus the diagonal (see [`super::sparse`]).
+#[derive(Debug)]
+struct SparseIter {
+    pattern: Pattern,
+    /// the slot of each entry of the model's Jacobian pattern
+    slots: Vec<usize>,
+    jac: Vec<f64>,
+    iter: Vec<f64>,
+    lu: SparseLu,
+}
+
+impl SparseIter {
+    /// The sparse matrices of `model`, if the options and its size ask for
+    /// them.
+    fn choose<M: Model>(
+        model: &M,
+        opts: &SolverOptions,
+    ) -> Result<Option<SparseIter>, SolverError> {
+        let nn = model.n_states() + model.n_algebraic();
+        let entries = model.jacobian_pattern();
+        let wanted = match opts.linear_solver {
+            LinearSolverKind::Dense => false,
+            LinearSolverKind::Sparse => true,
+            LinearSolverKind::Auto => {
+                nn >= SPARSE_MIN && opts.analytic_jacobian && !entries.is_empty()
+            }
+        };
+        if !wanted {
+            return Ok(None);
+        }
+        if entries.is_empty() && nn > 0 {
+            return Err(SolverError::Invalid(
+                "the sparse linear solver needs the model's Jacobian pattern, and this model has none".into(),
+            ));
+        }
+        let (pattern, slots) = Pattern::with_diagonal(nn, entries);
+        let nnz = pattern.nnz();
+        let lu = SparseLu::new(&pattern);
+        Ok(Some(SparseIter {
+            pattern,
+            slots,
+            jac: vec![0.0; nnz],
+            iter: vec![0.0; nnz],
+            lu,
+        }))
+    }
+}
+
 /// The integrator state.
 pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     model: &'m M,
@@ -276,12 +327,16 @@ pub struct Bdf<'m, M: Model, L: LinearSolver = DenseLu> {
     n_equal: usize,
     /// the mode vector (owned by the solver, read by the model)
     pub modes: Vec<bool>,
+    /// the Jacobian and the iteration matrix, dense (empty where
+    /// `sparse` holds them)
     jac: DMatrix<f64>,
     jac_fresh: bool,
     have_jac: bool,
     jac_age: usize,
     iter: DMatrix<f64>,
     lu: L,
+    /// the sparse Jacobian, iteration matrix and LU of a large model
+    sparse: Option<SparseIter>,
     lu_c: f64,
     lu_age: usize,
     rate: f64,
@@ -366,6 +421,12 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             alpha[k] = (1.0 - kappa) * gamma[k];
             err_const[k] = kappa * gamma[k] + 1.0 / (k as f64 + 1.0);
         }
+        let sparse = SparseIter::choose(model, opts)?;
+        let dense_n = if sparse.is_some() { 0 } else { nn };
+        let stats = Stats {
+            sparse_nnz: sparse.as_ref().map_or(0, |s| s.pattern.nnz()),
+            ..Stats::default()
+        };
         Ok(Self {
             model,
             n,
@@ -389,12 +450,13 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             d: vec![0.0; ROWS * nn],
             n_equal: 0,
             modes: vec![false; model.n_zero_crossings()],
-            jac: DMatrix::zeros(nn, nn),
+            jac: DMatrix::zeros(dense_n, dense_n),
             jac_fresh: false,
             have_jac: false,
             jac_age: 0,
-            iter: DMatrix::zeros(nn, nn),
+            iter: DMatrix::zeros(dense_n, dense_n),
             lu,
+            sparse,
             lu_c: f64::NAN,
             lu_age: 0,
             rate: 1.0,
@@ -415,7 +477,7 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
                 },
                 ..NewtonSettings::default()
             },
-            stats: Stats::default(),
+            stats,
             t_old: 0.0,
             h_used: 0.0,
             k_used: 1,
@@ -463,16 +525,30 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
 
     /// Evaluate the Jacobian at `(t, D[0])` into `self.jac`.
     fn compute_jacobian(&mut self, t: f64) {
-        self.jac_work.evaluate(
-            self.model,
-            &self.modes,
-            self.analytic,
-            t,
-            &self.d[..self.nn],
-            &self.winv,
-            &mut self.jac,
-            &mut self.stats,
-        );
+        let y = &self.d[..self.nn];
+        match &mut self.sparse {
+            Some(sp) => self.jac_work.evaluate_sparse(
+                self.model,
+                &self.modes,
+                self.analytic,
+                t,
+                y,
+                &self.winv,
+                (&sp.pattern, &sp.slots),
+                &mut sp.jac,
+                &mut self.stats,
+            ),
+            None => self.jac_work.evaluate(
+                self.model,
+                &self.modes,
+                self.analytic,
+                t,
+                y,
+                &self.winv,
+                &mut self.jac,
+                &mut self.stats,
+            ),
+        }
     }
 
     /// Start (or restart after an event) at `(t, y)` with step `h` at order 1.
@@ -689,9 +765,13 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
             let mut f_evals = 0usize;
             let n_scaled = if self.nz == 0 { nn } else { n };
             let fbuf = &mut self.fbuf;
+            let (lu, sparse) = (&self.lu, &self.sparse);
             let outcome = corrector(
                 &self.newton,
-                &self.lu,
+                |b: &mut DVector<f64>| match sparse {
+                    Some(sp) => sp.lu.solve_in_place(b.as_mut_slice()),
+                    None => lu.solve_in_place(b),
+                },
                 &mut self.ynew,
                 &mut self.dcor,
                 &self.winv,
@@ -887,13 +967,17 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
         self.jac_age = 0;
         // (a factorization of the iteration matrix is of the old Jacobian)
         self.lu_c = f64::NAN;
+        let jac = match &self.sparse {
+            Some(sp) => JacobianRef::Sparse(&sp.pattern, &sp.jac),
+            None => JacobianRef::Dense(&self.jac),
+        };
         let rate = algebraic_rate(
             self.model,
             &self.modes,
             self.t,
             &self.d[..nn],
             &self.fbuf,
-            &self.jac,
+            jac,
             h,
         );
         self.stats.f_evals += 1;
@@ -948,6 +1032,21 @@ impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
     fn factor(&mut self, c: f64) -> Result<(), usize> {
         let nn = self.nn;
         let n = self.n;
+        if let Some(sp) = &mut self.sparse {
+            // rows of x: I - c·J; rows of z: ∂g/∂y
+            for ((m, &v), &row) in sp.iter.iter_mut().zip(&sp.jac).zip(sp.pattern.rows()) {
+                *m = if row < n { -c * v } else { v };
+            }
+            for &d in &sp.pattern.diag[..n] {
+                sp.iter[d] += 1.0;
+            }
+            self.stats.lu_factorizations += 1;
+            self.lu_age = 0;
+            self.rate = 1.0;
+            let r = sp.lu.factor(&sp.iter);
+            self.lu_c = if r.is_ok() { c } else { f64::NAN };
+            return r;
+        }
         // rows of x: I - c·J; rows of z: ∂g/∂y
         for (j, (mc, jc)) in self
             .iter

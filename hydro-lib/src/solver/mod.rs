@@ -29,6 +29,7 @@ pub mod events;
 pub mod linear;
 pub mod newton;
 pub mod radau;
+pub mod sparse;
 pub mod stepper;
 
 use std::time::Duration;
@@ -74,6 +75,20 @@ pub enum Method {
     Radau5,
 }
 
+/// The linear solver of the Newton iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinearSolverKind {
+    /// the sparse LU from [`sparse::SPARSE_MIN`] unknowns on, where the
+    /// model has a sparse Jacobian; the dense LU below
+    #[default]
+    Auto,
+    /// the dense LU, whatever the size
+    Dense,
+    /// the sparse LU (faer's), whatever the size; needs the model's
+    /// Jacobian pattern
+    Sparse,
+}
+
 /// Options of the integrator.
 #[derive(Debug, Clone)]
 pub struct SolverOptions {
@@ -114,6 +129,9 @@ pub struct SolverOptions {
     /// |nominal|` instead of `atol` (on by default: the nominal is the
     /// modeller's statement of the unknown's scale)
     pub atol_from_nominal: bool,
+    /// the linear solver of the BDF/NDF Newton iteration (Radau IIA's is
+    /// dense)
+    pub linear_solver: LinearSolverKind,
 }
 
 impl Default for SolverOptions {
@@ -133,6 +151,7 @@ impl Default for SolverOptions {
             max_step_growth: 10.0,
             newton_tol: 0.02,
             atol_from_nominal: true,
+            linear_solver: LinearSolverKind::Auto,
         }
     }
 }
@@ -173,6 +192,8 @@ pub struct Stats {
     pub discrete_events: usize,
     /// orders used: `order_steps[k-1]` = accepted steps at order k
     pub order_steps: [usize; 5],
+    /// the entries of the sparse iteration matrix, 0 where the LU is dense
+    pub sparse_nnz: usize,
     /// wall time of the run
     pub wall_time: Duration,
 }

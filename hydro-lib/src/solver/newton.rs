@@ -63,9 +63,9 @@ impl Default for NewtonSettings {
 /// finds its own). The per-component bookkeeping is kept off the hot path:
 /// at the sizes of lumped models it cost as much as the arithmetic.
 #[allow(clippy::too_many_arguments)]
-pub fn corrector<L: LinearSolver>(
+pub fn corrector(
     settings: &NewtonSettings,
-    ls: &L,
+    solve: impl Fn(&mut DVector<f64>),
     y: &mut [f64],
     d: &mut [f64],
     winv: &[f64],
@@ -82,7 +82,7 @@ pub fn corrector<L: LinearSolver>(
     let mut old_norm = 0.0;
     for m in 0..settings.max_iters {
         residual(y, d, b.as_mut_slice());
-        ls.solve_in_place(b);
+        solve(b);
         let bs = b.as_mut_slice();
         // y += δ, d += δ and Σ (δ·w)², with δ scaled in its first part
         // (multiplying by 1 is exact, so an unscaled iteration is unchanged)

@@ -295,6 +295,11 @@ fn not_nan(v: f64) -> f64 {
     }
 }
 
+/// The most unknowns Radau IIA takes: its four dense `N × N` matrices need
+/// 32·N² bytes, 800 MB at 5,000 (the sparse LU serves the BDF/NDF methods
+/// only).
+pub const RADAU_DENSE_MAX: usize = 5000;
+
 /// The Radau IIA integrator state.
 pub struct Radau5<'m, M: Model, L: LinearSolver = DenseLu, C: ComplexLinearSolver = ComplexDenseLu>
 {
@@ -396,6 +401,13 @@ impl<'m, M: Model, L: LinearSolver, C: ComplexLinearSolver> Radau5<'m, M, L, C> 
     ) -> Result<Self, SolverError> {
         let n = model.n_states();
         let nn = n + model.n_algebraic();
+        if nn > RADAU_DENSE_MAX {
+            return Err(SolverError::Invalid(format!(
+                "Radau IIA factors dense matrices: {nn} unknowns would need {:.1} GB for them; \
+                 the BDF/NDF methods (`--method ndf`, the default) factor a sparse matrix",
+                4.0 * (nn as f64).powi(2) * 8.0 / 1e9
+            )));
+        }
         let (rtol, atol) = checked_tolerances(model, opts)?;
         let r_min = rtol
             .iter()

@@ -283,6 +283,77 @@ impl JacobianWork {
     }
 }
 
+impl JacobianWork {
+    /// The Jacobian `∂[f; g]/∂y` at `(t, y)` into `vals`, the slots of the
+    /// sparse `pattern` (`slots`: the slot of each entry of the model's
+    /// pattern): the model's sparse one if `analytic`, else forward
+    /// differences column by column, read at the pattern's rows. Counts into
+    /// `stats`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate_sparse<M: Model>(
+        &mut self,
+        model: &M,
+        modes: &[bool],
+        analytic: bool,
+        t: f64,
+        y: &[f64],
+        winv: &[f64],
+        (pattern, slots): (&crate::solver::sparse::Pattern, &[usize]),
+        vals: &mut [f64],
+        stats: &mut Stats,
+    ) {
+        stats.jac_evals += 1;
+        vals.fill(0.0);
+        let n = model.n_states();
+        let (x, z) = y.split_at(n);
+        let entries = model.jacobian_pattern();
+        if analytic && !entries.is_empty() {
+            let v = &mut self.sparse_vals;
+            v.resize(entries.len(), 0.0);
+            if model.jacobian_sparse(t, x, z, modes, v) {
+                for (&slot, &value) in slots.iter().zip(v.iter()) {
+                    if let Some(dst) = vals.get_mut(slot) {
+                        *dst += value;
+                    }
+                }
+                return;
+            }
+        }
+        // finite differences, one column at a time (a colouring would do
+        // several at once)
+        let mut bad = 0;
+        let ybuf = &mut self.yfd;
+        ybuf.copy_from_slice(y);
+        stats.f_evals_jacobian += 1;
+        if !eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad) {
+            return;
+        }
+        let srur = f64::EPSILON.sqrt();
+        let rows = pattern.rows();
+        for j in 0..y.len() {
+            let yj = ybuf[j];
+            let inc = srur * yj.abs().max(1e-3 / winv[j]).max(1e-10 * srur);
+            ybuf[j] = yj + inc;
+            let inc = ybuf[j] - yj;
+            eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
+            stats.f_evals_jacobian += 1;
+            for k in pattern.column(j) {
+                let i = rows[k];
+                vals[k] = (self.fpert[i] - self.fbase[i]) / inc;
+            }
+            ybuf[j] = yj;
+        }
+    }
+}
+
+/// A Jacobian `∂[f; g]/∂[x; z]`, dense or on a sparse pattern.
+#[derive(Clone, Copy)]
+pub enum JacobianRef<'a> {
+    Dense(&'a DMatrix<f64>),
+    /// the values in the slots of the pattern
+    Sparse(&'a crate::solver::sparse::Pattern, &'a [f64]),
+}
+
 /// Initial step size for a start at `(t, y)` towards `t_end` (Hairer,
 /// Nørsett & Wanner's algorithm on the differential unknowns, for order 1),
 /// bounded by `max_step` and the distance to `t_end`. `weights` are
@@ -357,7 +428,7 @@ pub fn algebraic_rate<M: Model>(
     t: f64,
     y: &[f64],
     fg: &[f64],
-    jac: &DMatrix<f64>,
+    jac: JacobianRef,
     h: f64,
 ) -> Option<Vec<f64>> {
     let n = model.n_states();
@@ -370,19 +441,50 @@ pub fn algebraic_rate<M: Model>(
     let (mut f1, mut g1) = (vec![0.0; n], vec![0.0; nz]);
     let dt = 1e-7 * t.abs().max(h.abs()).max(f64::MIN_POSITIVE.sqrt());
     model.eval(t + dt, x, z, modes, &mut f1, &mut g1);
-    let mut rhs = nalgebra::DVector::zeros(nz);
-    for i in 0..nz {
-        let mut s = (g1[i] - g0[i]) / dt;
-        for (j, dxj) in dx.iter().enumerate().take(n) {
-            s += jac[(n + i, j)] * dxj;
+    // rhs = −(g_t + g_x·x')
+    let mut rhs: Vec<f64> = (0..nz).map(|i| -(g1[i] - g0[i]) / dt).collect();
+    let zp: Vec<f64> = match jac {
+        JacobianRef::Dense(jac) => {
+            for (i, r) in rhs.iter_mut().enumerate() {
+                for (j, dxj) in dx.iter().enumerate().take(n) {
+                    *r -= jac[(n + i, j)] * dxj;
+                }
+            }
+            let gz = jac.view((n, n), (nz, nz)).into_owned();
+            let zp = gz.lu().solve(&nalgebra::DVector::from_vec(rhs))?;
+            zp.iter().copied().collect()
         }
-        rhs[i] = -s;
-    }
-    let gz = jac.view((n, n), (nz, nz)).into_owned();
-    let zp = gz.lu().solve(&rhs)?;
-    zp.iter()
-        .all(|v| v.is_finite())
-        .then(|| zp.iter().copied().collect())
+        JacobianRef::Sparse(pattern, vals) => {
+            // g_x·x' from the columns of x, and g_z as a sparse matrix of its own
+            let rows = pattern.rows();
+            let mut gz = Vec::new();
+            #[allow(clippy::needless_range_loop)] // (j indexes dx for j < n only)
+            for j in 0..n + nz {
+                for k in pattern.column(j) {
+                    let i = rows[k];
+                    if i < n {
+                        continue;
+                    }
+                    if j < n {
+                        rhs[i - n] -= vals[k] * dx[j];
+                    } else {
+                        gz.push((i - n, j - n, vals[k]));
+                    }
+                }
+            }
+            let entries: Vec<(usize, usize)> = gz.iter().map(|&(i, j, _)| (i, j)).collect();
+            let (p, slots) = crate::solver::sparse::Pattern::with_diagonal(nz, &entries);
+            let mut values = vec![0.0; p.nnz()];
+            for (&slot, &(_, _, v)) in slots.iter().zip(&gz) {
+                values[slot] += v;
+            }
+            let mut lu = crate::solver::sparse::SparseLu::new(&p);
+            lu.factor(&values).ok()?;
+            lu.solve_in_place(&mut rhs);
+            rhs
+        }
+    };
+    zp.iter().all(|v| v.is_finite()).then_some(zp)
 }
 
 #[cfg(test)]
