@@ -225,6 +225,106 @@ impl Library {
         }
     }
 
+    /// [`Library::for_file_on`] with only the files of the built-in library
+    /// that the model file and the user's libraries can reach: start-up then
+    /// grows with the model, not with the library. A name is looked up
+    /// segment by segment, each segment a class's simple name, so a file is
+    /// loaded when a class it defines has a simple name that occurs as a word
+    /// in a loaded text (the closure over the files so loaded), with the
+    /// packages that hold it. That is a superset of what the lookup can
+    /// reach: a model that compiles on this library compiles the same on the
+    /// whole one. Where it does not compile, load the whole library for the
+    /// diagnostics ([`Library::for_file_on`]), whose suggestions ("did you
+    /// mean") draw on every class.
+    pub fn for_file_on_reachable(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
+        let own_hydro = dirs.iter().any(|d| {
+            d.join("Hydro").join("package.hyd").is_file() || d.join("Hydro.hyd").is_file()
+        });
+        let inside = file.canonicalize().is_ok_and(|f| {
+            std::iter::once(Library::builtin_dir().join("Hydro"))
+                .chain(dirs.iter().cloned())
+                .filter_map(|r| r.canonicalize().ok())
+                .any(|r| f.starts_with(r))
+        });
+        if own_hydro || inside {
+            // a library of its own, or a file of a library: all of it
+            return Library::for_file_on(file, name, dirs);
+        }
+        // the user's texts: the model file and every file of the user's
+        // library directories (read once more by the loading below: cheap
+        // beside parsing)
+        let mut texts: Vec<String> = std::fs::read_to_string(file).into_iter().collect();
+        for d in dirs {
+            let mut files = Vec::new();
+            collect_hyd(d, &mut files);
+            texts.extend(files.iter().filter_map(|f| std::fs::read_to_string(f).ok()));
+        }
+        let mut lib = Library::new();
+        let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+        lib.load_builtin_reachable(&refs);
+        for d in dirs {
+            lib.load_library_dir(d);
+        }
+        lib.load_file_named(file, name);
+        lib
+    }
+
+    /// Load the files of the built-in library that `texts` can reach (see
+    /// [`Library::for_file_on_reachable`]), in the library's order.
+    pub fn load_builtin_reachable(&mut self, texts: &[&str]) {
+        let files = builtin::BUILTIN;
+        let code: Vec<String> = files.iter().map(|(_, t)| code_only(t)).collect();
+        // the classes each file defines (a keyword and a name: a scan, not a
+        // parse, which may find a few too many), and its packages
+        let defines: Vec<Vec<&str>> = code.iter().map(|c| defined_names(c)).collect();
+        let mut by_name: HashMap<&str, Vec<usize>> = HashMap::new();
+        for (k, names) in defines.iter().enumerate() {
+            for &n in names {
+                by_name.entry(n).or_default().push(k);
+            }
+        }
+        let package_of = |k: usize| -> Vec<usize> {
+            let path = Path::new(files[k].0);
+            path.ancestors()
+                .skip(1)
+                .filter_map(|dir| {
+                    let pkg = dir.join("package.hyd");
+                    files.iter().position(|(n, _)| Path::new(n) == pkg)
+                })
+                .filter(|&p| p != k)
+                .collect()
+        };
+        let mut wanted = vec![false; files.len()];
+        let mut work: Vec<usize> = Vec::new();
+        let visit = |text: &str, wanted: &mut Vec<bool>, work: &mut Vec<usize>| {
+            for w in words(text) {
+                for &k in by_name.get(w).into_iter().flatten() {
+                    if !wanted[k] {
+                        wanted[k] = true;
+                        work.push(k);
+                    }
+                }
+            }
+        };
+        for t in texts {
+            visit(&code_only(t), &mut wanted, &mut work);
+        }
+        while let Some(k) = work.pop() {
+            for p in package_of(k) {
+                if !wanted[p] {
+                    wanted[p] = true;
+                    work.push(p);
+                }
+            }
+            visit(&code[k], &mut wanted, &mut work);
+        }
+        for (k, (name, text)) in files.iter().enumerate() {
+            if wanted[k] {
+                self.load_text(name, text);
+            }
+        }
+    }
+
     /// Load the built-in library, the package `Hydro`, as embedded in this
     /// crate when it was built (the files of `models/Hydro/`, named
     /// `models/Hydro/…` in messages): it needs no source tree at run time.
@@ -436,6 +536,81 @@ impl Library {
         v.sort();
         v.into_iter().take(3).map(|x| x.1).collect()
     }
+}
+
+/// `text` without its comments and string literals (each replaced by a
+/// space): the code, whose words are names.
+fn code_only(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '/' if chars.peek() == Some(&'/') => {
+                for c in chars.by_ref() {
+                    if c == '\n' {
+                        break;
+                    }
+                }
+                out.push('\n');
+            }
+            '/' if chars.peek() == Some(&'*') => {
+                chars.next();
+                let mut prev = ' ';
+                for c in chars.by_ref() {
+                    if prev == '*' && c == '/' {
+                        break;
+                    }
+                    prev = c;
+                }
+                out.push(' ');
+            }
+            '"' => {
+                let mut escaped = false;
+                for c in chars.by_ref() {
+                    if escaped {
+                        escaped = false;
+                    } else if c == '\\' {
+                        escaped = true;
+                    } else if c == '"' {
+                        break;
+                    }
+                }
+                out.push(' ');
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// The identifiers of `code`, the segments of dotted names one by one.
+fn words(code: &str) -> impl Iterator<Item = &str> {
+    code.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .filter(|w| w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_'))
+}
+
+/// The names of the classes `code` defines, by the keyword before them.
+fn defined_names(code: &str) -> Vec<&str> {
+    const KEYWORDS: [&str; 9] = [
+        "model",
+        "block",
+        "connector",
+        "record",
+        "type",
+        "package",
+        "function",
+        "class",
+        "operator",
+    ];
+    let mut out = Vec::new();
+    let mut prev: Option<&str> = None;
+    for w in words(code) {
+        if prev.is_some_and(|p| KEYWORDS.contains(&p)) && !KEYWORDS.contains(&w) && w != "end" {
+            out.push(w);
+        }
+        prev = Some(w);
+    }
+    out
 }
 
 fn collect_hyd(dir: &Path, out: &mut Vec<PathBuf>) {

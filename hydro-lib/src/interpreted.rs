@@ -92,6 +92,15 @@ impl InterpretedModel {
         dirs: &[PathBuf],
         options: &flatten::Options,
     ) -> Result<(InterpretedModel, FlatModel, Library), Box<CompileError>> {
+        // the classes the file can reach; where that fails, the whole
+        // library, for its diagnostics
+        let path = library_path(dirs);
+        let reachable = Library::for_file_on_reachable(file, &file.display().to_string(), &path);
+        if reachable.diagnostics.is_empty() {
+            if let Ok((m, f)) = InterpretedModel::compile_with(&reachable, model, options) {
+                return Ok((m, f, reachable));
+            }
+        }
         let lib = library_on(file, dirs);
         if !lib.diagnostics.is_empty() {
             let diagnostics = lib.diagnostics.clone();
@@ -217,9 +226,14 @@ pub fn library_for(file: &Path) -> Library {
 /// As [`library_for`], with the directories `dirs` (the command line's
 /// `--library`) searched before those of `HYDRO_PATH`.
 pub fn library_on(file: &Path, dirs: &[PathBuf]) -> Library {
+    Library::for_file_on(file, &file.display().to_string(), &library_path(dirs))
+}
+
+/// The user's library directories: `dirs`, then those of `HYDRO_PATH`.
+fn library_path(dirs: &[PathBuf]) -> Vec<PathBuf> {
     let mut path = dirs.to_vec();
     path.extend(Library::path_from_env());
-    Library::for_file_on(file, &file.display().to_string(), &path)
+    path
 }
 
 /// The directory of the built-in library.

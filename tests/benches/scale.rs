@@ -20,20 +20,6 @@ use hydro::{simulate, Model, OutputTimes, SimulationOptions, SolverOptions, Tole
 use hydro_dsl::library::Library;
 use hydro_dsl::{analysis, flatten, ir};
 
-/// The line of `n` volumes as `.hyd` text.
-fn line(n: usize) -> String {
-    format!(
-        "model Line \"A line of {n} volumes joined by orifices\"\n  \
-         Hydro.Sources.Tank src(p = 10e6);\n  Hydro.Sources.Tank tank(p = 0);\n  \
-         Hydro.Volumes.Volume v[{n}](each V = 1e-4, each B = 1e9, each p_start = 0);\n  \
-         Hydro.Valves.Orifice o[{m}](each A = 1e-5);\n\
-         equation\n  connect(src.port, o[1].port_a);\n  \
-         for k in 1:{n} loop\n    connect(o[k].port_b, v[k].port);\n    connect(v[k].port, o[k + 1].port_a);\n  end for;\n  \
-         connect(o[{m}].port_b, tank.port);\nend Line;\n",
-        m = n + 1
-    )
-}
-
 fn best<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
     let mut t_best = f64::INFINITY;
     let mut out = None;
@@ -71,7 +57,7 @@ fn main() {
     for &n in &sizes {
         let mut lib = Library::new();
         lib.load(&Library::builtin_dir());
-        lib.load_text("line.hyd", &line(n));
+        lib.load_text("line.hyd", &hydro_tests::harness::line_text(n));
         let (t_flat, flat) = best(1, || flatten::flatten(&lib, "Line"));
         let Ok(mut flat) = flat else {
             println!("{n:>6} flattening failed");

@@ -127,3 +127,42 @@ pub fn range_deviation(a: &Trajectory, b: &Trajectory, name: &str) -> f64 {
         .map(|(x, y)| (x - y).abs() / range)
         .fold(0.0, f64::max)
 }
+
+/// A line of `n` library volumes joined by orifices, from a 10 MPa source
+/// to a tank, as `.hyd` text (model `Line`): the scale benchmark's model
+/// and the sparse LU's test.
+pub fn line_text(n: usize) -> String {
+    format!(
+        "model Line \"A line of {n} volumes joined by orifices\"\n  \
+         Hydro.Sources.Tank src(p = 10e6);\n  Hydro.Sources.Tank tank(p = 0);\n  \
+         Hydro.Volumes.Volume v[{n}](each V = 1e-4, each B = 1e9, each p_start = 0);\n  \
+         Hydro.Valves.Orifice o[{m}](each A = 1e-5);\n\
+         equation\n  connect(src.port, o[1].port_a);\n  \
+         for k in 1:{n} loop\n    connect(o[k].port_b, v[k].port);\n    connect(v[k].port, o[k + 1].port_a);\n  end for;\n  \
+         connect(o[{m}].port_b, tank.port);\nend Line;\n",
+        m = n + 1
+    )
+}
+
+/// The `.hyd` files of the test data, sorted in each directory: the tests'
+/// own (`tests/data`) and the compiler's flattening and code-generation
+/// cases.
+pub fn test_data_files() -> Vec<PathBuf> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    for dir in [
+        root.join("tests/data"),
+        root.join("../hydro-dsl/tests/data/codegen"),
+        root.join("../hydro-dsl/tests/data/flatten"),
+    ] {
+        let mut in_dir: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "hyd"))
+            .collect();
+        in_dir.sort();
+        files.extend(in_dir);
+    }
+    files
+}

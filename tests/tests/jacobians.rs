@@ -153,21 +153,7 @@ fn every_model_jacobian_matches_finite_differences_body() {
     // share names), with the tests' user library on the path.
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let userlib = root.join("userlib");
-    let mut files = Vec::new();
-    for dir in [
-        root.join("tests/data"),
-        root.join("../hydro-dsl/tests/data/codegen"),
-        root.join("../hydro-dsl/tests/data/flatten"),
-    ] {
-        let mut in_dir: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "hyd"))
-            .collect();
-        in_dir.sort();
-        files.extend(in_dir);
-    }
+    let files = hydro_tests::harness::test_data_files();
     let mut data_checked = 0;
     for file in &files {
         let lib = Library::for_file_on(

@@ -12,21 +12,11 @@ use hydro::solver::LinearSolverKind;
 use hydro::{Model, OutputTimes, SimulationOptions, Tolerance, Trajectory};
 use hydro_tests::harness::{idiom, options, run, system};
 
-/// A line of `n` volumes joined by orifices, from a 10 MPa source to a tank.
+/// The line of `n` volumes of the scale benchmark, interpreted.
 fn line(n: usize) -> hydro::interpreted::InterpretedModel {
-    let text = format!(
-        "model Line \"A line of {n} volumes joined by orifices\"\n  \
-         Hydro.Sources.Tank src(p = 10e6);\n  Hydro.Sources.Tank tank(p = 0);\n  \
-         Hydro.Volumes.Volume v[{n}](each V = 1e-4, each B = 1e9, each p_start = 0);\n  \
-         Hydro.Valves.Orifice o[{m}](each A = 1e-5);\n\
-         equation\n  connect(src.port, o[1].port_a);\n  \
-         for k in 1:{n} loop\n    connect(o[k].port_b, v[k].port);\n    connect(v[k].port, o[k + 1].port_a);\n  end for;\n  \
-         connect(o[{m}].port_b, tank.port);\nend Line;\n",
-        m = n + 1
-    );
     let mut lib = hydro_dsl::library::Library::new();
     lib.load(&hydro_dsl::library::Library::builtin_dir());
-    lib.load_text("line.hyd", &text);
+    lib.load_text("line.hyd", &hydro_tests::harness::line_text(n));
     hydro_tests::harness::compile(&lib, "Line").0
 }
 

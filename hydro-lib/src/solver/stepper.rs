@@ -266,12 +266,9 @@ impl JacobianWork {
         let ok = eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad);
         stats.f_evals_jacobian += 1;
         if ok {
-            let srur = f64::EPSILON.sqrt();
             for j in 0..nn {
                 let yj = ybuf[j];
-                let inc = srur * yj.abs().max(1e-3 / winv[j]).max(1e-10 * srur);
-                ybuf[j] = yj + inc;
-                let inc = ybuf[j] - yj;
+                let inc = perturb(&mut ybuf[j], winv[j]);
                 eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
                 stats.f_evals_jacobian += 1;
                 for i in 0..nn {
@@ -328,13 +325,10 @@ impl JacobianWork {
         if !eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad) {
             return;
         }
-        let srur = f64::EPSILON.sqrt();
         let rows = pattern.rows();
         for j in 0..y.len() {
             let yj = ybuf[j];
-            let inc = srur * yj.abs().max(1e-3 / winv[j]).max(1e-10 * srur);
-            ybuf[j] = yj + inc;
-            let inc = ybuf[j] - yj;
+            let inc = perturb(&mut ybuf[j], winv[j]);
             eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
             stats.f_evals_jacobian += 1;
             for k in pattern.column(j) {
@@ -344,6 +338,15 @@ impl JacobianWork {
             ybuf[j] = yj;
         }
     }
+}
+
+/// Perturb `y` for a forward difference (the increment scaled by the
+/// error weight, whose reciprocal is `winv`); the increment as represented.
+fn perturb(y: &mut f64, winv: f64) -> f64 {
+    let srur = f64::EPSILON.sqrt();
+    let y0 = *y;
+    *y = y0 + srur * y0.abs().max(1e-3 / winv).max(1e-10 * srur);
+    *y - y0
 }
 
 /// A Jacobian `∂[f; g]/∂[x; z]`, dense or on a sparse pattern.
