@@ -7,6 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
+// the scan of the library's words, shared with the crate
+#[allow(dead_code)]
+#[path = "src/scan.rs"]
+mod scan;
+
 fn collect(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
@@ -27,6 +32,7 @@ fn main() {
     let models = models.canonicalize().unwrap_or(models);
     println!("cargo:rerun-if-changed={}", models.join("Hydro").display());
     println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-changed=src/scan.rs");
     let mut files = Vec::new();
     collect(&models.join("Hydro"), &mut files);
     // the order `Library::load` gives a directory: packages first, so that
@@ -54,6 +60,32 @@ fn main() {
         ));
     }
     code.push_str("];\n");
+    // the classes each file defines and the distinct words of its code
+    // (comments and strings left out), for loading only what a model reaches
+    let mut defines = String::from(
+        "/// The names of the classes each file of [`BUILTIN`] defines.\n\
+         pub static BUILTIN_DEFINES: &[&[&str]] = &[\n",
+    );
+    let mut words = String::from(
+        "/// The distinct words of the code of each file of [`BUILTIN`].\n\
+         pub static BUILTIN_WORDS: &[&[&str]] = &[\n",
+    );
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap_or_default();
+        let c = scan::code_only(&text);
+        let mut d: Vec<&str> = scan::defined_names(&c);
+        d.sort_unstable();
+        d.dedup();
+        let mut w: Vec<&str> = scan::words(&c).collect();
+        w.sort_unstable();
+        w.dedup();
+        defines.push_str(&format!("    &{d:?},\n"));
+        words.push_str(&format!("    &{w:?},\n"));
+    }
+    defines.push_str("];\n");
+    words.push_str("];\n");
+    code.push_str(&defines);
+    code.push_str(&words);
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
     std::fs::write(out.join("builtin_library.rs"), code).expect("OUT_DIR is writable");
 }

@@ -24,6 +24,7 @@ pub mod flatten;
 pub mod ir;
 pub mod library;
 pub mod printer;
+mod scan;
 pub mod source;
 pub mod syntax;
 

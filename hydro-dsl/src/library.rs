@@ -10,6 +10,8 @@
 //! clause, or at the top level.
 
 use std::collections::HashMap;
+
+use crate::scan;
 use std::path::{Path, PathBuf};
 
 use crate::ast::{ClassBody, ClassDef, ClassKind, Element, ImportKind, Name, Section};
@@ -273,13 +275,12 @@ impl Library {
     /// [`Library::for_file_on_reachable`]), in the library's order.
     pub fn load_builtin_reachable(&mut self, texts: &[&str]) {
         let files = builtin::BUILTIN;
-        let code: Vec<String> = files.iter().map(|(_, t)| code_only(t)).collect();
         // the classes each file defines (a keyword and a name: a scan, not a
-        // parse, which may find a few too many), and its packages
-        let defines: Vec<Vec<&str>> = code.iter().map(|c| defined_names(c)).collect();
+        // parse, which may find a few too many) and the words of its code,
+        // both found by the build script
         let mut by_name: HashMap<&str, Vec<usize>> = HashMap::new();
-        for (k, names) in defines.iter().enumerate() {
-            for &n in names {
+        for (k, names) in builtin::BUILTIN_DEFINES.iter().enumerate() {
+            for &n in *names {
                 by_name.entry(n).or_default().push(k);
             }
         }
@@ -296,8 +297,10 @@ impl Library {
         };
         let mut wanted = vec![false; files.len()];
         let mut work: Vec<usize> = Vec::new();
-        let visit = |text: &str, wanted: &mut Vec<bool>, work: &mut Vec<usize>| {
-            for w in words(text) {
+        let visit = |words: &mut dyn Iterator<Item = &str>,
+                     wanted: &mut Vec<bool>,
+                     work: &mut Vec<usize>| {
+            for w in words {
                 for &k in by_name.get(w).into_iter().flatten() {
                     if !wanted[k] {
                         wanted[k] = true;
@@ -307,7 +310,8 @@ impl Library {
             }
         };
         for t in texts {
-            visit(&code_only(t), &mut wanted, &mut work);
+            let code = scan::code_only(t);
+            visit(&mut scan::words(&code), &mut wanted, &mut work);
         }
         while let Some(k) = work.pop() {
             for p in package_of(k) {
@@ -316,7 +320,11 @@ impl Library {
                     work.push(p);
                 }
             }
-            visit(&code[k], &mut wanted, &mut work);
+            visit(
+                &mut builtin::BUILTIN_WORDS[k].iter().copied(),
+                &mut wanted,
+                &mut work,
+            );
         }
         for (k, (name, text)) in files.iter().enumerate() {
             if wanted[k] {
@@ -536,81 +544,6 @@ impl Library {
         v.sort();
         v.into_iter().take(3).map(|x| x.1).collect()
     }
-}
-
-/// `text` without its comments and string literals (each replaced by a
-/// space): the code, whose words are names.
-fn code_only(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    let mut chars = text.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '/' if chars.peek() == Some(&'/') => {
-                for c in chars.by_ref() {
-                    if c == '\n' {
-                        break;
-                    }
-                }
-                out.push('\n');
-            }
-            '/' if chars.peek() == Some(&'*') => {
-                chars.next();
-                let mut prev = ' ';
-                for c in chars.by_ref() {
-                    if prev == '*' && c == '/' {
-                        break;
-                    }
-                    prev = c;
-                }
-                out.push(' ');
-            }
-            '"' => {
-                let mut escaped = false;
-                for c in chars.by_ref() {
-                    if escaped {
-                        escaped = false;
-                    } else if c == '\\' {
-                        escaped = true;
-                    } else if c == '"' {
-                        break;
-                    }
-                }
-                out.push(' ');
-            }
-            c => out.push(c),
-        }
-    }
-    out
-}
-
-/// The identifiers of `code`, the segments of dotted names one by one.
-fn words(code: &str) -> impl Iterator<Item = &str> {
-    code.split(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
-        .filter(|w| w.starts_with(|c: char| c.is_ascii_alphabetic() || c == '_'))
-}
-
-/// The names of the classes `code` defines, by the keyword before them.
-fn defined_names(code: &str) -> Vec<&str> {
-    const KEYWORDS: [&str; 9] = [
-        "model",
-        "block",
-        "connector",
-        "record",
-        "type",
-        "package",
-        "function",
-        "class",
-        "operator",
-    ];
-    let mut out = Vec::new();
-    let mut prev: Option<&str> = None;
-    for w in words(code) {
-        if prev.is_some_and(|p| KEYWORDS.contains(&p)) && !KEYWORDS.contains(&w) && w != "end" {
-            out.push(w);
-        }
-        prev = Some(w);
-    }
-    out
 }
 
 fn collect_hyd(dir: &Path, out: &mut Vec<PathBuf>) {
