@@ -258,7 +258,12 @@ impl Library {
         let mut texts: Vec<String> = std::fs::read_to_string(file).into_iter().collect();
         for d in dirs {
             let mut files = Vec::new();
-            collect_hyd(d, &mut files);
+            if d.is_dir() {
+                collect_hyd(d, &mut files);
+            } else {
+                // (an entry of the library path may be a file)
+                files.push(d.clone());
+            }
             texts.extend(files.iter().filter_map(|f| std::fs::read_to_string(f).ok()));
         }
         let mut lib = Library::new();
@@ -268,7 +273,55 @@ impl Library {
             lib.load_library_dir(d);
         }
         lib.load_file_named(file, name);
+        // an import whose target is not loaded would be skipped by the
+        // lookup, which could then find another class of the same name: the
+        // whole library then, where the import may resolve
+        if lib.has_unresolved_import() {
+            return Library::for_file_on(file, name, dirs);
+        }
         lib
+    }
+
+    /// Whether `parts` names a loaded class, or a component (a constant) of
+    /// a loaded class.
+    fn member_loaded(&self, parts: &[&str]) -> bool {
+        if self.by_full_name(&parts.join(".")).is_some() {
+            return true;
+        }
+        let Some((last, parent)) = parts.split_last() else {
+            return false;
+        };
+        self.by_full_name(&parent.join(".")).is_some_and(|p| {
+            self.class(p).elements().any(|e| match e {
+                Element::Component(c) => c.components.iter().any(|d| d.name.name == *last),
+                _ => false,
+            })
+        })
+    }
+
+    /// Whether some import of a loaded class names a class or package that
+    /// is not loaded (or a component of one).
+    pub fn has_unresolved_import(&self) -> bool {
+        self.classes.iter().any(|c| {
+            c.elements().any(|e| {
+                let Element::Import(i) = e else {
+                    return false;
+                };
+                match &i.kind {
+                    ImportKind::Qualified(t) | ImportKind::Renamed(_, t) => {
+                        let parts: Vec<&str> = t.parts.iter().map(|p| p.name.as_str()).collect();
+                        !self.member_loaded(&parts)
+                    }
+                    ImportKind::Unqualified(t) => self.by_full_name(&t.dotted()).is_none(),
+                    ImportKind::Multiple(pkg, names) => names.iter().any(|n| {
+                        let mut parts: Vec<&str> =
+                            pkg.parts.iter().map(|p| p.name.as_str()).collect();
+                        parts.push(n.name.as_str());
+                        !self.member_loaded(&parts)
+                    }),
+                }
+            })
+        })
     }
 
     /// Load the files of the built-in library that `texts` can reach (see

@@ -29,6 +29,21 @@ pub fn code_only(text: &str) -> String {
                 }
                 out.push(' ');
             }
+            // a quoted identifier ('a "b" // c') is a name, none of the
+            // library's; what it holds is neither string nor comment
+            '\'' => {
+                let mut escaped = false;
+                for c in chars.by_ref() {
+                    if escaped {
+                        escaped = false;
+                    } else if c == '\\' {
+                        escaped = true;
+                    } else if c == '\'' {
+                        break;
+                    }
+                }
+                out.push(' ');
+            }
             '"' => {
                 let mut escaped = false;
                 for c in chars.by_ref() {
@@ -91,6 +106,12 @@ mod tests {
         let w: Vec<&str> = words(&code).collect();
         assert_eq!(w, ["model", "A", "E", "e", "end", "A"]);
         assert_eq!(defined_names(&code), ["A"]);
+        // quoted identifiers may hold quotes and comment marks
+        let code = code_only("Real 'h\"' = 1; Constant c; Real 'm//' = 2; Orifice o;");
+        assert_eq!(
+            words(&code).collect::<Vec<_>>(),
+            ["Real", "Constant", "c", "Real", "Orifice", "o"]
+        );
     }
 
     #[test]

@@ -109,3 +109,54 @@ fn a_model_without_library_classes_loads_none_of_it() {
     let (a, b) = (full.sources.files().count(), part.sources.files().count());
     assert!(b < a, "{b} of {a} files");
 }
+
+/// The review's counterexamples: a file as an entry of the library path,
+/// and quoted identifiers holding a quote or a comment mark. In both, a
+/// scan that missed the file's words left `Hydro.Blocks.Constant` unloaded,
+/// and `import Hydro.Blocks.*` then let `Constant` resolve to the user's
+/// own block: another model, compiled without an error.
+#[test]
+fn what_the_scan_must_not_miss() {
+    let dir = std::env::temp_dir().join(format!("hydro-reach-adv-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let own_constant = "block Constant \"not the library's\"\n  parameter Real k = 1;\n  Hydro.Interfaces.RealOutput y;\nequation\n  y = 100 * k;\nend Constant;\n";
+    // a library path entry that is a file
+    let lib_file = dir.join("mylib.hyd");
+    std::fs::write(
+        &lib_file,
+        format!("{own_constant}model UsesLib\n  import Hydro.Blocks.*;\n  Constant c(k = 2);\nend UsesLib;\n"),
+    )
+    .unwrap();
+    let main = dir.join("main.hyd");
+    std::fs::write(
+        &main,
+        "model Main\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -x;\nend Main;\n",
+    )
+    .unwrap();
+    let dirs = [lib_file];
+    let full = Library::for_file_on(&main, "main.hyd", &dirs);
+    let part = Library::for_file_on_reachable(&main, "main.hyd", &dirs);
+    let a = tape(&full, "UsesLib").expect("compiles on the whole library");
+    assert_eq!(tape(&part, "UsesLib").as_deref(), Some(a.as_str()));
+    // quoted identifiers with a quote and a comment mark in them
+    let quoted = dir.join("q.hyd");
+    std::fs::write(
+        &quoted,
+        format!("model Helper\n  Real 'h\"' = 1;\nend Helper;\n{own_constant}model M\n  import Hydro.Blocks.*;\n  Constant c(k = 2);\n  Real 'm//' = 2;\nend M;\n"),
+    )
+    .unwrap();
+    let full = Library::for_file_on(&quoted, "q.hyd", &[]);
+    let part = Library::for_file_on_reachable(&quoted, "q.hyd", &[]);
+    let a = tape(&full, "M").expect("compiles on the whole library");
+    assert_eq!(tape(&part, "M").as_deref(), Some(a.as_str()));
+    // an import the partial library cannot resolve loads the whole library
+    let imports = dir.join("imports.hyd");
+    std::fs::write(
+        &imports,
+        "model I\n  import Hydro.Valves.*;\n  Real x(start = 1, fixed = true);\nequation\n  der(x) = -x;\nend I;\n",
+    )
+    .unwrap();
+    let part = Library::for_file_on_reachable(&imports, "imports.hyd", &[]);
+    assert!(!part.has_unresolved_import());
+}

@@ -271,9 +271,9 @@ impl SparseIter {
         let wanted = match opts.linear_solver {
             LinearSolverKind::Dense => false,
             LinearSolverKind::Sparse => true,
-            LinearSolverKind::Auto => {
-                nn >= SPARSE_MIN && opts.analytic_jacobian && !entries.is_empty()
-            }
+            // (without an analytic Jacobian, finite differences fill the
+            // pattern as they would fill the dense matrix)
+            LinearSolverKind::Auto => nn >= SPARSE_MIN && !entries.is_empty(),
         };
         if !wanted {
             return Ok(None);
@@ -391,7 +391,11 @@ impl<'m, M: Model> Bdf<'m, M, DenseLu> {
 }
 
 impl<'m, M: Model, L: LinearSolver> Bdf<'m, M, L> {
-    /// An integrator with the given linear solver.
+    /// An integrator with the given linear solver for the dense iteration
+    /// matrix. From [`SPARSE_MIN`] unknowns on, `LinearSolverKind::Auto`
+    /// (the default of [`SolverOptions::linear_solver`]) takes the sparse LU
+    /// instead, and `lu` is not used: choose `LinearSolverKind::Dense` to
+    /// have it used at any size.
     pub fn with_linear_solver(
         model: &'m M,
         opts: &SolverOptions,

@@ -118,6 +118,8 @@ pub struct SparseLu {
     numeric: NumericLu<usize, f64>,
     factor_mem: MemBuffer,
     solve_mem: RefCell<MemBuffer>,
+    /// the vector of the zero-pivot probe
+    probe: Vec<f64>,
     ok: bool,
 }
 
@@ -148,6 +150,7 @@ impl SparseLu {
             numeric: NumericLu::new(),
             factor_mem: MemBuffer::new(faer::dyn_stack::StackReq::EMPTY),
             solve_mem: RefCell::new(MemBuffer::new(faer::dyn_stack::StackReq::EMPTY)),
+            probe: Vec::new(),
             ok: false,
         }
     }
@@ -183,20 +186,52 @@ impl SparseLu {
             Default::default(),
         ) {
             Ok(_) => {}
-            Err(LuError::SymbolicSingular { index }) => return Err(index),
-            Err(LuError::Generic(_)) => return Err(0),
+            // (faer's index is an elimination step, in the order of its
+            // column permutation: the unknown is that column)
+            Err(LuError::SymbolicSingular { index }) => {
+                let fwd = symbolic.col_perm().arrays().0;
+                return Err(fwd.get(index).copied().unwrap_or(usize::MAX));
+            }
+            Err(LuError::Generic(_)) => return Err(usize::MAX),
         }
         self.ok = true;
         // a zero pivot is not an error of faer's: its solve gives
         // infinities; find it with one solve of a vector of ones
         let n = self.pattern.nrows();
-        let mut probe = vec![1.0; n];
+        let probe = &mut self.probe;
+        probe.clear();
+        probe.resize(n, 1.0);
+        let mut probe = std::mem::take(probe);
         self.solve_in_place(&mut probe);
-        if let Some(k) = probe.iter().position(|v| !v.is_finite()) {
+        let singular = probe.iter().any(|v| !v.is_finite());
+        self.probe = probe;
+        if singular {
             self.ok = false;
-            return Err(k);
+            return Err(self.singular_column(values));
         }
         Ok(())
+    }
+
+    /// The unknown where a numerically singular matrix breaks down, by the
+    /// dense LU's partial pivoting where the matrix is small enough to make
+    /// it dense (`usize::MAX`, no name, above that).
+    fn singular_column(&self, values: &[f64]) -> usize {
+        let n = self.pattern.nrows();
+        if n > 2000 {
+            return usize::MAX;
+        }
+        let mut a = nalgebra::DMatrix::zeros(n, n);
+        let (ptr, rows) = (self.pattern.col_ptr(), self.pattern.row_idx());
+        for j in 0..n {
+            for k in ptr[j]..ptr[j + 1] {
+                a[(rows[k], j)] = values[k];
+            }
+        }
+        let mut lu = super::linear::DenseLu::new();
+        match super::linear::LinearSolver::factor(&mut lu, &a) {
+            Err(k) => k,
+            Ok(()) => usize::MAX,
+        }
     }
 
     fn column_of(&self, slot: usize) -> usize {
@@ -289,14 +324,15 @@ mod tests {
     fn a_singular_matrix_names_a_column() {
         let (p, _) = Pattern::with_diagonal(3, &[(0, 1), (1, 0)]);
         let mut values = vec![0.0; p.nnz()];
-        // [[1, 1, 0], [1, 1, 0], [0, 0, 1]]: rank 2
+        // [[1, 1, 0], [1, 1, 0], [0, 0, 1]]: rank 2, broken down at
+        // column 1, as the dense LU finds it
         for j in 0..3 {
             values[p.diag[j]] = 1.0;
         }
         values[p.slot(0, 1).unwrap()] = 1.0;
         values[p.slot(1, 0).unwrap()] = 1.0;
         let mut lu = SparseLu::new(&p);
-        assert!(lu.factor(&values).is_err());
+        assert_eq!(lu.factor(&values), Err(1));
         let mut b = vec![1.0; 3];
         lu.solve_in_place(&mut b);
         assert!(b.iter().all(|v| v.is_nan()));
