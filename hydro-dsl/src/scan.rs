@@ -29,29 +29,16 @@ pub fn code_only(text: &str) -> String {
                 }
                 out.push(' ');
             }
-            // a quoted identifier ('a "b" // c') is a name, none of the
-            // library's; what it holds is neither string nor comment
-            '\'' => {
+            // a string, or a quoted identifier ('a "b" // c'): a name, none
+            // of the library's; what either holds is neither code nor comment
+            '"' | '\'' => {
                 let mut escaped = false;
-                for c in chars.by_ref() {
+                for d in chars.by_ref() {
                     if escaped {
                         escaped = false;
-                    } else if c == '\\' {
+                    } else if d == '\\' {
                         escaped = true;
-                    } else if c == '\'' {
-                        break;
-                    }
-                }
-                out.push(' ');
-            }
-            '"' => {
-                let mut escaped = false;
-                for c in chars.by_ref() {
-                    if escaped {
-                        escaped = false;
-                    } else if c == '\\' {
-                        escaped = true;
-                    } else if c == '"' {
+                    } else if d == c {
                         break;
                     }
                 }
