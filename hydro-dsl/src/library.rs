@@ -91,17 +91,7 @@ impl Library {
     /// command line and `hydro_model!` load for one model file.
     pub fn for_file_on(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
         let mut lib = Library::with_user_dirs(dirs);
-        // (the embedded library is the package `Hydro`; the system models
-        // beside it load as any model file)
-        let mut roots = vec![Library::builtin_dir().join("Hydro")];
-        roots.extend_from_slice(dirs);
-        let inside = file.canonicalize().is_ok_and(|f| {
-            roots
-                .iter()
-                .filter_map(|r| r.canonicalize().ok())
-                .any(|r| f.starts_with(r))
-        });
-        if !inside {
+        if !lies_in_a_library(file, dirs) {
             lib.load_file_named(file, name);
         }
         lib
@@ -113,12 +103,7 @@ impl Library {
     /// with a package `Hydro` of its own replaces the built-in one.
     pub fn with_user_dirs(dirs: &[PathBuf]) -> Library {
         let mut lib = Library::new();
-        // a user library directory that holds a package `Hydro` comes
-        // first, as on MODELICAPATH: it replaces the built-in one
-        let own_hydro = dirs.iter().any(|d| {
-            d.join("Hydro").join("package.hyd").is_file() || d.join("Hydro.hyd").is_file()
-        });
-        if !own_hydro {
+        if !has_own_hydro(dirs) {
             lib.load_builtin();
         }
         for d in dirs {
@@ -239,16 +224,7 @@ impl Library {
     /// diagnostics ([`Library::for_file_on`]), whose suggestions ("did you
     /// mean") draw on every class.
     pub fn for_file_on_reachable(file: &Path, name: &str, dirs: &[PathBuf]) -> Library {
-        let own_hydro = dirs.iter().any(|d| {
-            d.join("Hydro").join("package.hyd").is_file() || d.join("Hydro.hyd").is_file()
-        });
-        let inside = file.canonicalize().is_ok_and(|f| {
-            std::iter::once(Library::builtin_dir().join("Hydro"))
-                .chain(dirs.iter().cloned())
-                .filter_map(|r| r.canonicalize().ok())
-                .any(|r| f.starts_with(r))
-        });
-        if own_hydro || inside {
+        if has_own_hydro(dirs) || lies_in_a_library(file, dirs) {
             // a library of its own, or a file of a library: all of it
             return Library::for_file_on(file, name, dirs);
         }
@@ -597,6 +573,26 @@ impl Library {
         v.sort();
         v.into_iter().take(3).map(|x| x.1).collect()
     }
+}
+
+/// Whether a user library directory of `dirs` holds a package `Hydro` of
+/// its own: it comes first, as on MODELICAPATH, and replaces the built-in
+/// one.
+fn has_own_hydro(dirs: &[PathBuf]) -> bool {
+    dirs.iter()
+        .any(|d| d.join("Hydro").join("package.hyd").is_file() || d.join("Hydro.hyd").is_file())
+}
+
+/// Whether `file` is part of the built-in library (the package `Hydro`;
+/// the system models beside it load as any model file) or of a directory
+/// of `dirs`.
+fn lies_in_a_library(file: &Path, dirs: &[PathBuf]) -> bool {
+    file.canonicalize().is_ok_and(|f| {
+        std::iter::once(Library::builtin_dir().join("Hydro"))
+            .chain(dirs.iter().cloned())
+            .filter_map(|r| r.canonicalize().ok())
+            .any(|r| f.starts_with(r))
+    })
 }
 
 fn collect_hyd(dir: &Path, out: &mut Vec<PathBuf>) {

@@ -19,7 +19,7 @@ use std::cell::RefCell;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::linalg::LuError;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par};
 
 /// From this many unknowns on, a model with a sparse Jacobian runs on the
@@ -105,10 +105,6 @@ impl Pattern {
         let start = r.start;
         self.row_idx[r].binary_search(&i).ok().map(|k| start + k)
     }
-
-    fn faer(&self) -> SymbolicSparseColMatRef<'_, usize> {
-        SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.col_ptr, None, &self.row_idx)
-    }
 }
 
 /// The LU factorization of matrices of one [`Pattern`], with faer.
@@ -137,14 +133,13 @@ impl std::fmt::Debug for SparseLu {
 impl SparseLu {
     /// A solver for matrices of `pattern`.
     pub fn new(pattern: &Pattern) -> SparseLu {
-        let p = pattern.faer();
         SparseLu {
             pattern: SymbolicSparseColMat::new_checked(
-                p.nrows(),
-                p.ncols(),
-                p.col_ptr().to_vec(),
+                pattern.n,
+                pattern.n,
+                pattern.col_ptr.clone(),
                 None,
-                p.row_idx().to_vec(),
+                pattern.row_idx.clone(),
             ),
             symbolic: None,
             numeric: NumericLu::new(),

@@ -244,43 +244,73 @@ impl JacobianWork {
             return;
         }
         jac.fill(0.0);
-        let pattern = model.jacobian_pattern();
-        if analytic && !pattern.is_empty() {
-            // (sized in `new`; resizing allocates only if the model's
-            // pattern, fixed by contract, changed length)
-            let vals = &mut self.sparse_vals;
-            vals.resize(pattern.len(), 0.0);
-            if model.jacobian_sparse(t, x, z, modes, vals) {
-                for (&(i, j), v) in pattern.iter().zip(vals.iter()) {
-                    if i < nn && j < nn {
-                        jac[(i, j)] += v;
-                    }
+        if analytic && self.model_sparse(model, modes, t, x, z) {
+            for (&(i, j), v) in model.jacobian_pattern().iter().zip(&self.sparse_vals) {
+                if i < nn && j < nn {
+                    jac[(i, j)] += v;
                 }
-                return;
             }
+            return;
         }
-        // finite differences
+        self.forward_differences(model, modes, t, y, winv, stats, |j, fpert, fbase, inc| {
+            for i in 0..nn {
+                jac[(i, j)] = (fpert[i] - fbase[i]) / inc;
+            }
+        });
+    }
+
+    /// The model's sparse Jacobian into `sparse_vals` (pattern order), if it
+    /// has one.
+    fn model_sparse<M: Model>(
+        &mut self,
+        model: &M,
+        modes: &[bool],
+        t: f64,
+        x: &[f64],
+        z: &[f64],
+    ) -> bool {
+        let entries = model.jacobian_pattern();
+        if entries.is_empty() {
+            return false;
+        }
+        // (sized in `new`; resizing allocates only if the model's pattern,
+        // fixed by contract, changed length)
+        self.sparse_vals.resize(entries.len(), 0.0);
+        model.jacobian_sparse(t, x, z, modes, &mut self.sparse_vals)
+    }
+
+    /// Forward differences of `[f; g]` at `(t, y)`, one column at a time
+    /// (a colouring would do several at once), increments scaled by the
+    /// error weights (`winv` holds their reciprocals): `store(j, f(y + δ e_j),
+    /// f(y), δ)` for each column `j`; nothing where `f(y)` is not finite.
+    #[allow(clippy::too_many_arguments)]
+    fn forward_differences<M: Model>(
+        &mut self,
+        model: &M,
+        modes: &[bool],
+        t: f64,
+        y: &[f64],
+        winv: &[f64],
+        stats: &mut Stats,
+        mut store: impl FnMut(usize, &[f64], &[f64], f64),
+    ) {
         let mut bad = 0;
         let ybuf = &mut self.yfd;
         ybuf.copy_from_slice(y);
-        let ok = eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad);
         stats.f_evals_jacobian += 1;
-        if ok {
-            for j in 0..nn {
-                let yj = ybuf[j];
-                let inc = perturb(&mut ybuf[j], winv[j]);
-                eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
-                stats.f_evals_jacobian += 1;
-                for i in 0..nn {
-                    jac[(i, j)] = (self.fpert[i] - self.fbase[i]) / inc;
-                }
-                ybuf[j] = yj;
-            }
+        if !eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad) {
+            return;
+        }
+        for j in 0..y.len() {
+            let yj = ybuf[j];
+            let inc = perturb(&mut ybuf[j], winv[j]);
+            eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
+            stats.f_evals_jacobian += 1;
+            store(j, &self.fpert, &self.fbase, inc);
+            ybuf[j] = yj;
         }
     }
-}
 
-impl JacobianWork {
     /// The Jacobian `∂[f; g]/∂y` at `(t, y)` into `vals`, the slots of the
     /// sparse `pattern` (`slots`: the slot of each entry of the model's
     /// pattern): the model's sparse one if `analytic`, else forward
@@ -303,40 +333,20 @@ impl JacobianWork {
         vals.fill(0.0);
         let n = model.n_states();
         let (x, z) = y.split_at(n);
-        let entries = model.jacobian_pattern();
-        if analytic && !entries.is_empty() {
-            let v = &mut self.sparse_vals;
-            v.resize(entries.len(), 0.0);
-            if model.jacobian_sparse(t, x, z, modes, v) {
-                for (&slot, &value) in slots.iter().zip(v.iter()) {
-                    if let Some(dst) = vals.get_mut(slot) {
-                        *dst += value;
-                    }
+        if analytic && self.model_sparse(model, modes, t, x, z) {
+            for (&slot, &value) in slots.iter().zip(&self.sparse_vals) {
+                if let Some(dst) = vals.get_mut(slot) {
+                    *dst += value;
                 }
-                return;
             }
-        }
-        // finite differences, one column at a time (a colouring would do
-        // several at once)
-        let mut bad = 0;
-        let ybuf = &mut self.yfd;
-        ybuf.copy_from_slice(y);
-        stats.f_evals_jacobian += 1;
-        if !eval_checked(model, modes, t, ybuf, &mut self.fbase, &mut bad) {
             return;
         }
         let rows = pattern.rows();
-        for j in 0..y.len() {
-            let yj = ybuf[j];
-            let inc = perturb(&mut ybuf[j], winv[j]);
-            eval_checked(model, modes, t, ybuf, &mut self.fpert, &mut bad);
-            stats.f_evals_jacobian += 1;
+        self.forward_differences(model, modes, t, y, winv, stats, |j, fpert, fbase, inc| {
             for k in pattern.column(j) {
-                let i = rows[k];
-                vals[k] = (self.fpert[i] - self.fbase[i]) / inc;
+                vals[k] = (fpert[rows[k]] - fbase[rows[k]]) / inc;
             }
-            ybuf[j] = yj;
-        }
+        });
     }
 }
 
